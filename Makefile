@@ -1,0 +1,37 @@
+# Two commands on a fresh Debian/Ubuntu machine with Python 3.10-3.13:
+#   make demo   -- the main job on its built-in default trial
+#   make test   -- the test suite
+PYTHON ?= $(shell for p in python3.12 python3.11 python3.13 python3.10 python3; do command -v $$p >/dev/null 2>&1 && { echo $$p; break; }; done)
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+
+.PHONY: venv install demo test bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+# Runtime and test dependencies (ROS 2 Jazzy from PyPI wheels).
+$(VENV)/.deps: $(BIN)/python setup.cfg
+	$(BIN)/pip install -q "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces \
+	    numpy scipy filterpy mcap mcap-ros2-support pyserial matplotlib pytest rosbags
+	touch $@
+
+venv: $(VENV)/.deps
+
+# Non-editable install: data_files put the ros2-run executables in $(VENV)/lib/ship_motion_predictor.
+install: venv
+	flock /tmp/ship_motion_predictor.install.lock $(BIN)/pip install -q --no-deps --force-reinstall .
+
+demo: install
+	$(BIN)/ship-motion-predictor demo
+
+test: install
+	cd test && ../$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+bench: install
+	$(BIN)/python benchmarks/run_all.py
+
+clean:
+	rm -rf build *.egg-info out

@@ -1,0 +1,2 @@
+player:
+  ros__parameters: {}

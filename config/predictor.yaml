@@ -1,0 +1,2 @@
+predictor:
+  ros__parameters: {}

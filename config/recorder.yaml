@@ -1,0 +1,2 @@
+recorder:
+  ros__parameters: {}

@@ -1,0 +1,2 @@
+sea_simulator:
+  ros__parameters: {}

@@ -1,0 +1,2 @@
+wave_sensor:
+  ros__parameters: {}

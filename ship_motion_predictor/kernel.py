@@ -1,0 +1,118 @@
+"""The Kaplan pitch kernel: Eqs. (27)-(39).
+
+K(t) = (1/pi) Int_0^inf |theta/a| cos(w_e t + phi_theta - F(w_e) x1) dw_e        (Eq. 34)
+
+is the inverse Fourier transform (Eq. 32) of the pitch transfer function referred to the
+probe point x1 (Eq. 28), T(w_e; x1) = T(w_e) e^{-i F(w_e) x1}.  Pitch is then the convolution
+theta(t) = Int K(t - tau) eta_m(tau) dtau (Eq. 30).  Kaplan makes it causal by dropping
+t < 0 (Eq. 35), truncates it to an effective length tau_e (Eq. 37), and predicts T seconds
+ahead by also dropping [0, T) (Eqs. 38-39):
+
+theta(t + T) = Int_{t - tau_e}^{t} K(t + T - tau) eta_m(tau) dtau.
+
+Units: K in rad per metre of wave elevation per second; t in s; x1 in m (probe relative to CG).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .encounter_frequency import check_heading, encounter_frequency, transport_wavenumber
+from .transfer_function import TransferFunction
+
+#: Kaplan's effective kernel length for a Forrestal-class carrier (s).
+DEFAULT_EFFECTIVE_LENGTH_S = 36.0
+
+
+@dataclass
+class PitchKernel:
+    """K(t) held as its spectrum on a fine encounter-frequency grid, evaluable at any t."""
+
+    omega_e: np.ndarray  # rad/s, ascending from 0
+    transfer: np.ndarray  # complex T_theta(w_e; x1), Eq. (28)
+    weights: np.ndarray  # trapezoid weights of the w_e grid (rad/s)
+    speed_m_s: float
+    heading_rad: float
+    probe_x_m: float
+
+    def __call__(self, t) -> np.ndarray:
+        """K(t), Eq. (34), at times ``t`` (s); any shape."""
+        t = np.asarray(t, dtype=float)
+        flat = t.reshape(-1)
+        out = np.empty(flat.size)
+        coef = self.weights * self.transfer / np.pi
+        for start in range(0, flat.size, 512):  # bound the (times x frequencies) work array
+            tt = flat[start:start + 512, None]
+            out[start:start + 512] = np.real(np.exp(1j * self.omega_e[None, :] * tt) @ coef)
+        return out.reshape(t.shape)
+
+    def energy_fractions(self, horizon_s: float, t_min: float = -60.0, t_max: float = 120.0,
+                         dt: float = 0.05) -> dict:
+        """Share of kernel energy Int K^2 at t < 0 (lost by Eq. 35) and in [0, T) (Eq. 38)."""
+        t = np.arange(t_min, t_max + dt / 2, dt)
+        e = self(t) ** 2
+        total = e.sum()
+        return {
+            "noncausal": float(e[t < 0].sum() / total),
+            "within_horizon": float(e[(t >= 0) & (t < horizon_s)].sum() / total),
+            "beyond_effective_length": float(
+                e[t >= horizon_s + DEFAULT_EFFECTIVE_LENGTH_S].sum() / total),
+        }
+
+    def predictor_weights(self, horizon_s: float, dt: float,
+                          effective_length_s: float = DEFAULT_EFFECTIVE_LENGTH_S) -> np.ndarray:
+        """FIR weights of Eq. (39) on a uniform record of step ``dt``.
+
+        ``w[j] = K(T + j dt) dt`` for j = 0..N-1, N = round(tau_e / dt), so that
+        theta(t + T) ~= sum_j w[j] eta(t - j dt).
+        """
+        n = int(round(effective_length_s / dt))
+        if n < 1:
+            raise ValueError("effective kernel length must cover at least one sample")
+        if horizon_s < 0:
+            raise ValueError(f"horizon must be >= 0 s, got {horizon_s}")
+        return self(horizon_s + dt * np.arange(n)) * dt
+
+
+def pitch_kernel(tf: TransferFunction, speed_m_s: float, heading_rad: float, probe_x_m: float,
+                 d_omega_e: float = 0.002, relative_floor: float = 1e-7) -> PitchKernel:
+    """Build K(t) for ``tf`` at speed V (m/s), heading beta (rad) and probe position x1 (m).
+
+    The encounter-frequency integral runs from 0 up to where |T_theta| falls below
+    ``relative_floor`` of its peak (or the top of the transfer function's table).  Below the
+    lowest tabulated frequency the response is interpolated linearly to 0 at w_e = 0, where
+    pitch vanishes (long waves have no slope).  Head to beam seas only (Eq. 1 is one-to-one).
+    """
+    check_heading(heading_rad, speed_m_s)
+    w_lo, w_hi = tf.omega_range
+    w_hi = min(w_hi, 6.0)
+    we_hi = float(encounter_frequency(w_hi, speed_m_s, heading_rad))
+    we_lo = float(encounter_frequency(w_lo, speed_m_s, heading_rad))
+    omega_e = np.arange(0.0, we_hi + d_omega_e / 2, d_omega_e)
+    omega_e[-1] = min(omega_e[-1], we_hi)
+    from .encounter_frequency import wave_frequency
+
+    omega = wave_frequency(omega_e, speed_m_s, heading_rad)
+    inside = omega_e >= we_lo
+    h = np.zeros(omega_e.size, complex)
+    omega_in = np.clip(omega[inside], w_lo, w_hi)
+    h[inside] = tf.pitch(omega_in, speed_m_s, heading_rad)
+    if we_lo > 0 and inside.any():  # linear ramp to zero below the table
+        first = h[inside][0]
+        below = ~inside
+        h[below] = first * omega_e[below] / we_lo
+    f = transport_wavenumber(omega_e, speed_m_s, heading_rad)
+    transfer = h * np.exp(-1j * f * probe_x_m)  # Eq. (28)
+    amp = np.abs(transfer)
+    keep = np.nonzero(amp >= relative_floor * amp.max())[0]
+    last = min(keep[-1] + 2, omega_e.size) if keep.size else omega_e.size
+    omega_e, transfer = omega_e[:last], transfer[:last]
+    weights = np.full(omega_e.size, d_omega_e)
+    weights[0] *= 0.5
+    weights[-1] = 0.5 * (omega_e[-1] - omega_e[-2])
+    if omega_e.size > 2:
+        weights[-2] = 0.5 * d_omega_e + 0.5 * (omega_e[-1] - omega_e[-2])
+    return PitchKernel(omega_e, transfer, weights, float(speed_m_s), float(heading_rad),
+                       float(probe_x_m))

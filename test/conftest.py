@@ -1,0 +1,90 @@
+"""Shared fixtures: an isolated ROS 2 environment and the installed ros2-run executables.
+
+Every pytest session picks its own ROS_DOMAIN_ID and keeps discovery on localhost, so
+concurrent runs never hear each other.  Node processes are started through
+``<prefix>/lib/ship_motion_predictor/<exe>``, exactly where ``ros2 run`` looks.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+PREFIX = Path(sys.prefix)
+
+
+def _domain_id() -> int:
+    # 0..101 are the portable domain ids; spread sessions by pid.
+    return 1 + os.getpid() % 100
+
+
+@pytest.fixture(scope="session")
+def ros_env():
+    """Environment for node processes: this venv's prefix, a private domain, localhost only."""
+    env = dict(os.environ)
+    env["AMENT_PREFIX_PATH"] = str(PREFIX)
+    env["ROS_DOMAIN_ID"] = str(_domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+    os.environ.update({k: env[k] for k in ("AMENT_PREFIX_PATH", "ROS_DOMAIN_ID",
+                                           "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    return env
+
+
+def executable(name: str) -> Path:
+    """Resolve an executable the way ros2run does: ament index prefix, then lib/<pkg>/<exe>."""
+    from ament_index_python.packages import get_package_prefix
+
+    prefix = Path(get_package_prefix("ship_motion_predictor"))
+    path = prefix / "lib" / "ship_motion_predictor" / name
+    assert path.is_file() and os.access(path, os.X_OK), f"{path} is not an executable file"
+    return path
+
+
+class NodeProcess:
+    """A node started as its own process; collects output; stops with a signal."""
+
+    def __init__(self, name, args, env, log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f"{name}-{time.monotonic_ns()}.log"
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen([str(executable(name)), *args], env=env,
+                                     stdout=self._log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def stop(self, sig=signal.SIGINT, timeout=15.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+
+@pytest.fixture
+def start_node(ros_env, tmp_path):
+    """``start_node('predictor', '--ros-args', '-p', 'horizon_s:=6.0')`` -> NodeProcess."""
+    started = []
+
+    def _start(name, *args, env=None):
+        node = NodeProcess(name, list(args), env or ros_env, tmp_path)
+        started.append(node)
+        return node
+
+    yield _start
+    for node in started:
+        node.stop(signal.SIGKILL if node.proc.poll() is None else signal.SIGINT, timeout=5)
