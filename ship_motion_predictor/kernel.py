@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .encounter_frequency import check_heading, encounter_frequency, transport_wavenumber
+from .encounter_frequency import (check_heading, encounter_frequency, transport_wavenumber,
+                                  wave_frequency)
 from .transfer_function import TransferFunction
 
 #: Kaplan's effective kernel length for a Forrestal-class carrier (s).
@@ -77,23 +78,23 @@ class PitchKernel:
 
 
 def pitch_kernel(tf: TransferFunction, speed_m_s: float, heading_rad: float, probe_x_m: float,
-                 d_omega_e: float = 0.002, relative_floor: float = 1e-7) -> PitchKernel:
+                 d_omega_e: float = 0.002, relative_floor: float = 1e-7,
+                 omega_max: float = 6.0) -> PitchKernel:
     """Build K(t) for ``tf`` at speed V (m/s), heading beta (rad) and probe position x1 (m).
 
     The encounter-frequency integral runs from 0 up to where |T_theta| falls below
-    ``relative_floor`` of its peak (or the top of the transfer function's table).  Below the
+    ``relative_floor`` of its peak, the top of the transfer function's table, or the wave
+    frequency ``omega_max`` (rad/s; ships do not respond above a few rad/s).  Below the
     lowest tabulated frequency the response is interpolated linearly to 0 at w_e = 0, where
     pitch vanishes (long waves have no slope).  Head to beam seas only (Eq. 1 is one-to-one).
     """
     check_heading(heading_rad, speed_m_s)
     w_lo, w_hi = tf.omega_range
-    w_hi = min(w_hi, 6.0)
+    w_hi = min(w_hi, omega_max)
     we_hi = float(encounter_frequency(w_hi, speed_m_s, heading_rad))
     we_lo = float(encounter_frequency(w_lo, speed_m_s, heading_rad))
     omega_e = np.arange(0.0, we_hi + d_omega_e / 2, d_omega_e)
     omega_e[-1] = min(omega_e[-1], we_hi)
-    from .encounter_frequency import wave_frequency
-
     omega = wave_frequency(omega_e, speed_m_s, heading_rad)
     inside = omega_e >= we_lo
     h = np.zeros(omega_e.size, complex)
