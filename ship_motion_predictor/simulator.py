@@ -1,0 +1,318 @@
+"""Seeded sea-trial simulator: exact linear superposition of N regular wave components.
+
+Component i has wave frequency w_i (rad/s), direction beta_i (rad, the paper's heading of that
+component: 0 = head seas), amplitude a_i (m) and phase p_i.  With the encounter frequency
+w_e,i = w_i + w_i^2 V cos(beta_i) / g (Eq. 1) and k_i = w_i^2 / g (Eq. 3), the ship-frame
+records are (x along the ship's x axis from the CG, m; t in trial seconds):
+
+* wave elevation   eta(x, t) = sum a_i cos(w_e,i t + k_i x cos(beta_i) + p_i)
+  (head seas travel toward -x; the wave at the CG lags the probe at x1 by F x1, Eq. 4/28);
+* heave, pitch     Re{H_i a_i e^{i (w_e,i t + p_i)}} with H_i from ``tf.response`` (relative
+  to the wave at the CG, Eqs. 25-26), so pitch = kernel (Eq. 30) convolved with eta(x1, t).
+
+Frequencies: ``n_components`` uniform bins over the band holding 99.9 % of the spectrum's
+energy, each frequency drawn uniformly inside its bin (records do not repeat within a trial),
+each amplitude sqrt(2 x bin energy) so that sum a_i^2/2 is the band's m0.  Short-crested seas
+(``spreading_s`` > 0) give each component one direction drawn stratified from cos^{2s}
+(single-summation, no phase locking).  Everything follows from ``seed``.
+
+The bow wave sensor is a downward range finder on a rigid mount at (probe_x_m, 0, h) in the
+body frame (h above the calm waterline).  The mount moves with the ship's heave and pitch as a
+rigid body (exact in pitch angle); its beam is the body's -z axis (tilted by the pitch), and
+the footprint is taken at the probe point, so range = (h + mount_z - eta_probe) / cos(pitch).
+Axes REP-103 (x forward, y port, z up), pitch positive bow-down.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import wave_spectrum
+from .encounter_frequency import check_heading, encounter_frequency, wave_number
+from .transfer_function import TransferFunction, load_transfer_function
+from .units import G, knots_to_m_s, m_s_to_knots
+
+SIMULATOR_VERSION = "1.0"
+#: 2026-01-01T00:00:00Z, the stamp of trial time t = 0 (ns since the Unix epoch).
+DEFAULT_START_STAMP_NS = 1_767_225_600 * 10**9
+_NOISE_BLOCK = 4096  # samples per independently seeded noise block
+_CHUNK = 2048  # time samples per work array (bounded memory)
+
+
+@dataclass
+class TrialConfig:
+    """Everything that defines a sea trial (SI units; heading is the paper's beta)."""
+
+    ship: str = "forrestal"
+    rao_path: str | None = None
+    speed_m_s: float = knots_to_m_s(20.0)
+    heading_rad: float = 0.0  # mean wave direction relative to the bow: 0 head, pi/2 beam
+    hs_m: float = wave_spectrum.SEA_STATES[6][0]
+    tp_s: float = wave_spectrum.SEA_STATES[6][1]
+    spectrum: str = "bretschneider"
+    gamma: float = wave_spectrum.DEFAULT_GAMMA  # JONSWAP only
+    spreading_s: float = 0.0  # cos^{2s} spreading exponent; 0 = long-crested
+    probe_x_m: float | None = None  # None -> tf.default_probe_x_m() (L/2 + 15.24 m)
+    noise_m: float = 0.0  # white noise std on eta_probe and on the raw range, m
+    duration_s: float = 1200.0
+    rate_hz: float = 10.0
+    seed: int = 1
+    n_components: int = 400
+    mount_height_m: float = 20.0  # wave-sensor mount above the calm waterline, m
+    start_stamp_ns: int = DEFAULT_START_STAMP_NS
+
+    def validate(self) -> None:
+        if not self.rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
+        if not self.duration_s > 0:
+            raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
+        if self.noise_m < 0:
+            raise ValueError(f"noise_m must be >= 0, got {self.noise_m}")
+        if self.spreading_s < 0:
+            raise ValueError(f"spreading_s must be >= 0, got {self.spreading_s}")
+        if self.n_components < 1:
+            raise ValueError(f"n_components must be >= 1, got {self.n_components}")
+        if not self.mount_height_m > 0:
+            raise ValueError(f"mount_height_m must be > 0, got {self.mount_height_m}")
+        check_heading(self.heading_rad, self.speed_m_s)
+        wave_spectrum.spectrum(self.spectrum, 1.0, self.hs_m, self.tp_s, self.gamma)
+
+    @classmethod
+    def from_metadata(cls, meta: dict) -> "TrialConfig":
+        """Rebuild a config from :meth:`Trial.metadata` strings (e.g. read from a bag)."""
+        kw = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in meta:
+                continue
+            v = meta[f.name]
+            if f.name in ("seed", "n_components", "start_stamp_ns"):
+                kw[f.name] = int(v)
+            elif f.name in ("ship", "spectrum"):
+                kw[f.name] = v
+            elif f.name in ("rao_path", "probe_x_m"):
+                kw[f.name] = None if v in ("", "None") else (v if f.name == "rao_path"
+                                                            else float(v))
+            else:
+                kw[f.name] = float(v)
+        if "heading_rad" not in meta and "heading_deg" in meta:
+            kw["heading_rad"] = math.radians(float(meta["heading_deg"]))
+        return cls(**kw)
+
+
+def _fold_heading(beta):
+    """Map any direction to [0, pi]: heave and pitch are symmetric about the centreplane."""
+    return np.abs(np.mod(np.asarray(beta, float) + np.pi, 2.0 * np.pi) - np.pi)
+
+
+def component_responses(tf: TransferFunction, omega, speed_m_s: float, beta):
+    """Complex heave (m/m) and pitch (rad/m) at each component, as the kernel treats the table.
+
+    Above the transfer function's frequency range the response is 0; below it, heave keeps
+    the lowest tabulated value and pitch ramps linearly in w_e to 0 (as ``pitch_kernel``).
+    """
+    omega = np.asarray(omega, float)
+    beta = _fold_heading(np.broadcast_to(beta, omega.shape))
+    w_lo, w_hi = tf.omega_range
+    w_hi = min(w_hi, 6.0)
+    heave = np.zeros(omega.shape, complex)
+    pitch = np.zeros(omega.shape, complex)
+    use = omega <= w_hi
+    if use.any():
+        wc = np.clip(omega[use], w_lo, w_hi)
+        h, p = tf.response(wc, speed_m_s, beta[use])
+        h = np.broadcast_to(h, wc.shape).astype(complex)
+        p = np.broadcast_to(p, wc.shape).astype(complex)
+        below = omega[use] < w_lo
+        if below.any():
+            we = encounter_frequency(omega[use][below], speed_m_s, beta[use][below])
+            we_lo = encounter_frequency(w_lo, speed_m_s, beta[use][below])
+            p[below] = p[below] * np.where(we_lo > 0, we / np.where(we_lo > 0, we_lo, 1), 0)
+        heave[use], pitch[use] = h, p
+    return heave, pitch
+
+
+class SeaTrial:
+    """A seeded realisation of the sea and the ship's response; sample it at any times."""
+
+    def __init__(self, config: TrialConfig | None = None, tf: TransferFunction | None = None):
+        self.config = cfg = config or TrialConfig()
+        cfg.validate()
+        self.tf = tf or load_transfer_function(cfg.ship, cfg.rao_path)
+        self.probe_x_m = float(cfg.probe_x_m if cfg.probe_x_m is not None
+                               else self.tf.default_probe_x_m())
+        self.mount_x_m = self.probe_x_m
+        self.mount_height_m = float(cfg.mount_height_m)
+        rng = np.random.default_rng(cfg.seed)
+        n = int(cfg.n_components)
+        w_lo, w_hi = wave_spectrum.energetic_band(cfg.spectrum, cfg.hs_m, cfg.tp_s, cfg.gamma)
+        edges = np.linspace(w_lo, w_hi, n + 1)
+        grid, cum = wave_spectrum.cumulative_energy(cfg.spectrum, cfg.hs_m, cfg.tp_s, cfg.gamma)
+        energy = np.diff(np.interp(edges, grid, cum))  # m^2 per bin
+        self.omega = edges[:-1] + rng.random(n) * np.diff(edges)
+        self.amplitude = np.sqrt(2.0 * energy)
+        self.phase = rng.uniform(0.0, 2.0 * np.pi, n)
+        mu = wave_spectrum.sample_directions(n, cfg.spreading_s, rng)
+        self.direction = cfg.heading_rad + mu
+        V = cfg.speed_m_s
+        self.omega_e = encounter_frequency(self.omega, V, self.direction)
+        self.k = wave_number(self.omega)
+        self.heave_rao, self.pitch_rao = component_responses(self.tf, self.omega, V,
+                                                             self.direction)
+        a = self.amplitude
+        kx = self.k * np.cos(self.direction)
+        we = self.omega_e
+        # columns: eta_cg, eta_probe, heave, pitch and their time derivatives
+        hz, ht = a * self.heave_rao, a * self.pitch_rao
+        self._coef = np.stack([
+            a + 0j, a * np.exp(1j * kx * self.probe_x_m),
+            hz, 1j * we * hz, -we**2 * hz,
+            ht, 1j * we * ht, -we**2 * ht,
+        ], axis=1)
+        self._noise_cache: dict = {}
+
+    # -- noise -----------------------------------------------------------------------------
+    def _noise_block(self, block: int) -> np.ndarray:
+        """(2, _NOISE_BLOCK) standard normals of one block, seeded by (seed, block)."""
+        if block not in self._noise_cache:
+            code = 2 * block if block >= 0 else -2 * block - 1
+            ss = np.random.SeedSequence(self.config.seed, spawn_key=(7, code))
+            if len(self._noise_cache) > 64:
+                self._noise_cache.clear()
+            self._noise_cache[block] = np.random.default_rng(ss).standard_normal(
+                (2, _NOISE_BLOCK))
+        return self._noise_cache[block]
+
+    def noise(self, t) -> np.ndarray:
+        """(2, n) unit white noise at sample indices round(t * rate_hz): [eta, range] rows.
+
+        Depends only on the seed and the sample index, so chunked and one-shot sampling agree.
+        """
+        idx = np.rint(np.asarray(t, float) * self.config.rate_hz).astype(np.int64)
+        out = np.empty((2, idx.size))
+        blocks = np.floor_divide(idx, _NOISE_BLOCK)
+        for b in np.unique(blocks):
+            sel = blocks == b
+            out[:, sel] = self._noise_block(int(b))[:, idx[sel] - b * _NOISE_BLOCK]
+        return out
+
+    # -- sampling --------------------------------------------------------------------------
+    def _superpose(self, t: np.ndarray) -> np.ndarray:
+        out = np.empty((t.size, self._coef.shape[1]))
+        for s in range(0, t.size, _CHUNK):
+            tt = t[s:s + _CHUNK]
+            e = np.exp(1j * (tt[:, None] * self.omega_e[None, :] + self.phase[None, :]))
+            out[s:s + _CHUNK] = np.real(e @ self._coef)
+        return out
+
+    def sample(self, t) -> dict:
+        """Records at trial times ``t`` (s, 1-D, any chunk); a dict of float arrays.
+
+        Keys (SI, REP-103): eta_cg, eta_probe_true, eta_probe (with noise), heave,
+        heave_rate, heave_acc (CG, z up), pitch, pitch_rate, pitch_acc (rad, bow-down +),
+        orientation (n, 4 quaternion x y z w, pitch only), cg_specific_force (n, 3 body
+        frame, m/s^2), mount_x, mount_z (mount displacement from its calm position, m),
+        mount_specific_force (n, 3 body frame: R^T (a + g z)), tilt (beam tilt from
+        vertical, rad), range_true, range (raw downward range, m).
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.ndim != 1:
+            raise ValueError("sample() takes a 1-D array of trial times")
+        r = self._superpose(t)
+        eta_cg, eta_p, z, zd, zdd, th, thd, thdd = r.T
+        c, s = np.cos(th), np.sin(th)
+        xm, h = self.mount_x_m, self.mount_height_m
+        # rigid-body mount kinematics: d = [0,0,z] + R_y(th) (xm,0,h) - (xm,0,h)
+        mount_x = xm * (c - 1.0) + h * s
+        mount_z = z - xm * s + h * (c - 1.0)
+        u = -xm * s + h * c  # d(R r)_x / d(th)
+        v = -xm * c - h * s  # d(R r)_z / d(th)
+        ax = u * thdd + v * thd**2
+        az = zdd + v * thdd - u * thd**2
+        zeros = np.zeros_like(th)
+        mount_f = _to_body(c, s, ax, az + G)
+        cg_f = _to_body(c, s, zeros, zdd + G)
+        q = np.stack([zeros, np.sin(0.5 * th), zeros, np.cos(0.5 * th)], axis=1)
+        range_true = (h + mount_z - eta_p) / c
+        sigma = self.config.noise_m
+        if sigma > 0:
+            n = self.noise(t) * sigma
+            eta_noisy, range_noisy = eta_p + n[0], range_true + n[1]
+        else:
+            eta_noisy, range_noisy = eta_p.copy(), range_true.copy()
+        return {
+            "t": t.copy(),
+            "eta_cg": eta_cg, "eta_probe_true": eta_p, "eta_probe": eta_noisy,
+            "heave": z, "heave_rate": zd, "heave_acc": zdd,
+            "pitch": th, "pitch_rate": thd, "pitch_acc": thdd,
+            "orientation": q, "cg_specific_force": cg_f,
+            "mount_x": mount_x, "mount_z": mount_z, "mount_specific_force": mount_f,
+            "tilt": np.abs(th), "range_true": range_true, "range": range_noisy,
+        }
+
+    def metadata(self) -> dict:
+        """Trial description as a dict of strings (stored in the bag's metadata record)."""
+        cfg = self.config
+        return {
+            "ship": cfg.ship if not cfg.rao_path else self.tf.name,
+            "rao_path": str(cfg.rao_path or ""),
+            "transfer_function": self.tf.name,
+            "speed_m_s": repr(float(cfg.speed_m_s)),
+            "speed_kn": repr(float(m_s_to_knots(cfg.speed_m_s))),
+            "heading_rad": repr(float(cfg.heading_rad)),
+            "heading_deg": repr(float(math.degrees(cfg.heading_rad))),
+            "probe_x_m": repr(self.probe_x_m),
+            "mount_height_m": repr(self.mount_height_m),
+            "hs_m": repr(float(cfg.hs_m)),
+            "tp_s": repr(float(cfg.tp_s)),
+            "spectrum": cfg.spectrum,
+            "gamma": repr(float(cfg.gamma)),
+            "spreading_s": repr(float(cfg.spreading_s)),
+            "noise_m": repr(float(cfg.noise_m)),
+            "seed": str(int(cfg.seed)),
+            "n_components": str(int(cfg.n_components)),
+            "duration_s": repr(float(cfg.duration_s)),
+            "rate_hz": repr(float(cfg.rate_hz)),
+            "start_stamp_ns": str(int(cfg.start_stamp_ns)),
+            "simulator_version": SIMULATOR_VERSION,
+        }
+
+
+def _to_body(c, s, fx, fz) -> np.ndarray:
+    """R_y(th)^T (fx, 0, fz): world vector to body frame, (n, 3)."""
+    return np.stack([c * fx - s * fz, np.zeros_like(c), s * fx + c * fz], axis=1)
+
+
+@dataclass
+class Trial:
+    """A simulated trial on the uniform grid t = n / rate_hz, n = 0 .. duration*rate - 1."""
+
+    config: TrialConfig
+    sea: SeaTrial
+    t_s: np.ndarray
+    data: dict
+
+    @property
+    def stamps_ns(self) -> np.ndarray:
+        """Message stamps (int64 ns since the epoch): start_stamp_ns + t."""
+        idx = np.arange(self.t_s.size, dtype=np.int64)
+        step = 10**9 / self.config.rate_hz
+        return self.config.start_stamp_ns + np.rint(idx * step).astype(np.int64)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.data[key]
+
+    def metadata(self) -> dict:
+        return self.sea.metadata()
+
+
+def simulate(config: TrialConfig | None = None, tf: TransferFunction | None = None) -> Trial:
+    """Simulate a whole trial on its uniform time grid."""
+    sea = SeaTrial(config, tf)
+    cfg = sea.config
+    n = int(round(cfg.duration_s * cfg.rate_hz))
+    t = np.arange(n) / cfg.rate_hz
+    return Trial(cfg, sea, t, sea.sample(t))
