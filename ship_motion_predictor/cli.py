@@ -1,7 +1,303 @@
-"""``ship-motion-predictor`` command line (placeholder, filled in by the foundation issue)."""
+"""``ship-motion-predictor``: the offline commands.
+
+    simulate        write a simulated sea trial as a ROS 2 MCAP bag
+    evaluate        score pitch predictions (kernel | hybrid) on a bag against /ship/imu
+    evaluate-waves  score the wave forecast alone on a bag's /wave_height
+    kernel          print/plot the Kaplan kernel K(t) and its truncation (Eqs. 34-39)
+    import-waves    turn a Spotter buoy CSV into a bag with /wave_height
+    rao convert-mss convert an MSS/ShipX vessel .mat into the RAO CSV format
+    bag info | recover
+    demo            the main job (see README)
+
+Knots and degrees appear only here, in flag names that say so; everything inside is SI.
+Bad arguments and bad files give one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
 import sys
 
+from .units import knots_to_m_s
 
-def main(argv=None):
-    print("not yet", file=sys.stderr)
-    return 2
+DEFAULT_HORIZONS = "0,2,4,6,8"
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}")
+    if not values or any(not math.isfinite(v) or v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"horizons must be finite and >= 0 s: {text!r}")
+    return values
+
+
+def _add_ship(p):
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--ship", choices=["forrestal"], help="built-in ship (default forrestal)")
+    g.add_argument("--rao", metavar="FILE.csv", help="RAO table CSV (see README)")
+
+
+def _add_conditions(p, defaults: bool):
+    d = (lambda v: v) if defaults else (lambda v: None)
+    p.add_argument("--speed-kn", type=float, default=d(20.0), help="forward speed, knots")
+    p.add_argument("--heading-deg", type=float, default=d(0.0),
+                   help="wave heading beta, deg: 0 head seas, 90 beam seas")
+    p.add_argument("--probe-x-m", type=float, default=None,
+                   help="probe x relative to the CG, m (default L/2 + 15.24 m)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ship-motion-predictor", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("simulate", help="write a simulated sea trial (MCAP)")
+    p.add_argument("--out", required=True, metavar="FILE.mcap")
+    _add_ship(p)
+    ss = p.add_mutually_exclusive_group()
+    ss.add_argument("--sea-state", type=int, choices=[5, 6], default=None)
+    ss.add_argument("--hs-m", type=float, default=None, help="significant wave height, m")
+    p.add_argument("--tp-s", type=float, default=None, help="peak period, s (with --hs-m)")
+    p.add_argument("--spectrum", choices=["bretschneider", "jonswap"], default="bretschneider")
+    _add_conditions(p, defaults=True)
+    p.add_argument("--spreading", type=float, default=0.0,
+                   help="cos^2s spreading exponent s (0 = long-crested)")
+    p.add_argument("--noise-m", type=float, default=0.0, help="probe/range noise std, m")
+    p.add_argument("--duration-s", type=float, default=1200.0)
+    p.add_argument("--rate-hz", type=float, default=10.0)
+    p.add_argument("--seed", type=int, default=1)
+
+    for name, helptext in (("evaluate", "score pitch predictions on a bag"),
+                           ("evaluate-waves", "score the wave forecast on a bag")):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument("bag", metavar="FILE.mcap")
+        if name == "evaluate":
+            _add_ship(p)
+            _add_conditions(p, defaults=False)
+            p.add_argument("--method", choices=["kernel", "hybrid"], default="kernel")
+            p.add_argument("--horizons", type=_floats, default=_floats(DEFAULT_HORIZONS),
+                           help="comma-separated horizons, s")
+            p.add_argument("--plot", metavar="FILE.png")
+        else:
+            p.add_argument("--horizons", type=_floats, default=_floats("1,2,3,4,5"))
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("kernel", help="the Kaplan kernel K(t)")
+    _add_ship(p)
+    _add_conditions(p, defaults=True)
+    p.add_argument("--horizon-s", type=float, default=6.0)
+    p.add_argument("--rate-hz", type=float, default=10.0)
+    p.add_argument("--csv", metavar="FILE")
+    p.add_argument("--plot", metavar="FILE.png")
+
+    p = sub.add_parser("import-waves", help="Spotter displacement CSV -> bag with /wave_height")
+    p.add_argument("csv", metavar="CSV")
+    p.add_argument("--out", required=True, metavar="FILE.mcap")
+    p.add_argument("--highpass-hz", type=float, default=1.0 / 30.0)
+
+    p = sub.add_parser("rao", help="RAO tables")
+    rsub = p.add_subparsers(dest="rao_command", required=True)
+    q = rsub.add_parser("convert-mss", help="MSS/ShipX vessel .mat -> RAO CSV")
+    q.add_argument("mat", metavar="FILE.mat")
+    q.add_argument("--out", required=True, metavar="FILE.csv")
+
+    p = sub.add_parser("bag", help="bag tools")
+    bsub = p.add_subparsers(dest="bag_command", required=True)
+    q = bsub.add_parser("info", help="summary of an MCAP file")
+    q.add_argument("bag", metavar="FILE.mcap")
+    q = bsub.add_parser("recover", help="rebuild a bag cut short (SIGKILL, power loss)")
+    q.add_argument("bag", metavar="BROKEN.mcap")
+    q.add_argument("--out", required=True, metavar="FIXED.mcap")
+
+    p = sub.add_parser("demo", help="the main job on the built-in default trial")
+    p.add_argument("--out-dir", default="out", help="where the bag and plot go (default out/)")
+    p.add_argument("--offline", action="store_true",
+                   help="simulate + evaluate without starting ROS 2 nodes")
+    return ap
+
+
+# --------------------------------------------------------------------------- commands
+
+def _transfer_function(args, meta=None):
+    from .transfer_function import load_transfer_function
+
+    rao = getattr(args, "rao", None)
+    ship = getattr(args, "ship", None)
+    if not rao and not ship and meta:
+        rao = meta.get("rao_path") or None
+        ship = meta.get("ship") or None
+    return load_transfer_function(ship, rao)
+
+
+def cmd_simulate(args):
+    from .bag_io import write_trial
+    from .simulator import TrialConfig, simulate
+    from .wave_spectrum import SEA_STATES
+
+    if args.hs_m is not None:
+        if args.tp_s is None:
+            raise CliError("--hs-m needs --tp-s")
+        hs, tp = args.hs_m, args.tp_s
+    else:
+        if args.tp_s is not None:
+            raise CliError("--tp-s goes with --hs-m (or use --sea-state)")
+        hs, tp = SEA_STATES[args.sea_state or 6]
+    cfg = TrialConfig(ship=args.ship or "forrestal", rao_path=args.rao,
+                      speed_m_s=knots_to_m_s(args.speed_kn),
+                      heading_rad=math.radians(args.heading_deg), hs_m=hs, tp_s=tp,
+                      spectrum=args.spectrum, spreading_s=args.spreading,
+                      probe_x_m=args.probe_x_m, noise_m=args.noise_m,
+                      duration_s=args.duration_s, rate_hz=args.rate_hz, seed=args.seed)
+    cfg.validate()
+    trial = simulate(cfg)
+    path = write_trial(args.out, trial)
+    print(f"wrote {path}: {cfg.duration_s:g} s at {cfg.rate_hz:g} Hz, Hs {hs:g} m, "
+          f"Tp {tp:g} s, {args.speed_kn:g} kn, heading {args.heading_deg:g} deg")
+
+
+def trial_conditions(args, meta: dict) -> dict:
+    """Speed (m/s), heading (rad), probe x (m) and transfer function: flags over bag metadata."""
+    def pick(flag_value, key, convert, what):
+        if flag_value is not None:
+            return convert(flag_value)
+        if key in meta and meta[key] not in ("", "None"):
+            return float(meta[key])
+        raise CliError(f"the bag has no trial metadata for {what}: give {key_flags[key]}")
+
+    key_flags = {"speed_m_s": "--speed-kn", "heading_rad": "--heading-deg",
+                 "probe_x_m": "--probe-x-m"}
+    tf = _transfer_function(args, meta)
+    speed = pick(args.speed_kn, "speed_m_s", knots_to_m_s, "the speed")
+    heading = pick(args.heading_deg, "heading_rad", math.radians, "the heading")
+    if args.probe_x_m is not None:
+        probe = args.probe_x_m
+    elif meta.get("probe_x_m") not in (None, "", "None"):
+        probe = float(meta["probe_x_m"])
+    else:
+        probe = tf.default_probe_x_m()
+    return {"tf": tf, "speed_m_s": speed, "heading_rad": heading, "probe_x_m": probe}
+
+
+def cmd_evaluate(args):
+    from . import bag_io
+    from .evaluation import evaluate_bag, format_table
+
+    meta = bag_io.read_metadata(args.bag)
+    cond = trial_conditions(args, meta)
+    result = evaluate_bag(args.bag, method=args.method, horizons_s=args.horizons, **cond)
+    if args.plot:
+        from .plotting import plot_evaluation
+
+        plot_evaluation(result, args.plot)
+        result["plot"] = args.plot
+    if args.json:
+        print(json.dumps(result.summary() if hasattr(result, "summary") else result))
+    else:
+        print(format_table(result))
+        if args.plot:
+            print(f"plot: {args.plot}")
+
+
+def cmd_evaluate_waves(args):
+    from . import bag_io
+    from .evaluation import evaluate_wave_forecast, format_table
+
+    t, eta = bag_io.read_wave_height(args.bag)
+    result = evaluate_wave_forecast(t, eta, args.horizons)
+    print(json.dumps(result) if args.json else format_table(result))
+
+
+def cmd_kernel(args):
+    import numpy as np
+
+    from .kernel import DEFAULT_EFFECTIVE_LENGTH_S, pitch_kernel
+
+    tf = _transfer_function(args)
+    probe = args.probe_x_m if args.probe_x_m is not None else tf.default_probe_x_m()
+    k = pitch_kernel(tf, knots_to_m_s(args.speed_kn), math.radians(args.heading_deg), probe)
+    dt = 1.0 / args.rate_hz
+    t = np.arange(-20.0, args.horizon_s + DEFAULT_EFFECTIVE_LENGTH_S + dt / 2, dt)
+    values = k(t)
+    frac = k.energy_fractions(args.horizon_s)
+    print(f"kernel: {tf.name}, {args.speed_kn:g} kn, heading {args.heading_deg:g} deg, "
+          f"probe x1 = {probe:.2f} m, horizon T = {args.horizon_s:g} s, "
+          f"tau_e = {DEFAULT_EFFECTIVE_LENGTH_S:g} s")
+    print(f"energy at t < 0 (dropped by Eq. 35): {100 * frac['noncausal']:.2f} %")
+    print(f"energy in [0, T) (dropped by Eq. 38): {100 * frac['within_horizon']:.2f} %")
+    print(f"energy beyond T + tau_e: {100 * frac['beyond_effective_length']:.2f} %")
+    print(f"peak |K| = {np.abs(values).max():.4g} rad/m/s at t = {t[np.argmax(np.abs(values))]:.1f} s")
+    if args.csv:
+        np.savetxt(args.csv, np.column_stack([t, values, (t >= args.horizon_s) * values]),
+                   delimiter=",", header="t_s,kernel_rad_per_m_s,truncated_rad_per_m_s",
+                   comments="", fmt="%.9g")
+        print(f"csv: {args.csv}")
+    if args.plot:
+        from .plotting import plot_kernel
+
+        plot_kernel(t, values, args.horizon_s, args.plot,
+                    title=f"{tf.name}, {args.speed_kn:g} kn, beta {args.heading_deg:g} deg")
+        print(f"plot: {args.plot}")
+
+
+def cmd_import_waves(args):
+    from .bag_io import write_wave_record
+    from .wave_record import read_spotter_csv
+
+    rec = read_spotter_csv(args.csv, highpass_hz=args.highpass_hz)
+    path = write_wave_record(args.out, rec)
+    c = rec.counts
+    print(f"wrote {path}: {c['samples']} samples over {(rec.t_s[-1] - rec.t_s[0]) / 3600:.2f} h, "
+          f"{len(rec.gaps)} gaps > 1 s kept, {c['zero_rows']} zero rows and "
+          f"{c['malformed']} malformed rows dropped")
+
+
+def cmd_rao(args):
+    from .mss_rao import convert_mss_file
+
+    table = convert_mss_file(args.mat, args.out)
+    print(f"wrote {args.out}: {table.omega.size} frequencies x {table.speed_m_s.size} speeds x "
+          f"{table.heading_deg.size} headings ({table.name}, L = {table.length_m} m)")
+
+
+def cmd_bag(args):
+    from . import rosbag2_mcap
+
+    if args.bag_command == "info":
+        print(json.dumps(rosbag2_mcap.info(args.bag), indent=2, default=str))
+    else:
+        stats = rosbag2_mcap.recover(args.bag, args.out)
+        print(json.dumps(stats, default=str))
+
+
+def cmd_demo(args):
+    from .demo import run_demo
+
+    run_demo(args.out_dir, offline=args.offline)
+
+
+COMMANDS = {"simulate": cmd_simulate, "evaluate": cmd_evaluate,
+            "evaluate-waves": cmd_evaluate_waves, "kernel": cmd_kernel,
+            "import-waves": cmd_import_waves, "rao": cmd_rao, "bag": cmd_bag, "demo": cmd_demo}
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        COMMANDS[args.command](args)
+    except (CliError, ValueError, LookupError, OSError, RuntimeError) as exc:
+        print(f"ship-motion-predictor {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
