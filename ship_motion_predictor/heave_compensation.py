@@ -1,0 +1,424 @@
+"""Heave compensation of a bow-mounted, downward-looking wave range sensor (pure core, no rclpy).
+
+The wave elevation at the probe is
+
+    eta = mount_height + z_mount - range * cos(tilt)
+
+with ``mount_height`` the calm-water height of the sensor above the waterline (m), ``z_mount``
+the mount's vertical displacement (m, z up) estimated from the IMU at the mount, and ``tilt``
+the angle between the sensor beam (body -z) and the world vertical, so that ``range*cos(tilt)``
+is the vertical height of the sensor above the water surface it sees.
+
+Gravity removal
+---------------
+The IMU gives the orientation quaternion q (body -> world, REP-103, x forward, y port, z up) and
+the specific force f in the body frame (a resting level IMU reads f = (0, 0, +g)).  The world
+vertical acceleration is  a_z = (R(q) f)_z - g.
+
+Double integration without drift
+--------------------------------
+Integrating a_z twice drifts without bound (any accelerometer bias b gives b t^2 / 2), so the
+displacement is the output of a high-pass complementary filter whose transfer function from the
+true displacement z to the estimate is (s = Laplace variable, w_c = 2 pi corner_hz)
+
+    H(s) = s^3 (s^2 + 5 w_c s + 10 w_c^2) / (s + w_c)^5,
+
+i.e. from the acceleration a = s^2 z:   z_hat / a = s (s^2 + 5 w_c s + 10 w_c^2) / (s + w_c)^5.
+
+Design (derivation): write D(s) = (s + w_c)^5 = s^5 + 5 w_c s^4 + 10 w_c^2 s^3 + 10 w_c^3 s^2
++ 5 w_c^4 s + w_c^5.  Choosing H = s^3 P(s) / D with P = the top three terms of D divided by
+s^3 makes the complementary low-pass  1 - H = (10 w_c^3 s^2 + 5 w_c^4 s + w_c^5) / D  fall off as
+10 (w_c/w)^3: the estimate is exact to third order in w_c/w in the wave band, instead of the
+first-order error (phase lead ~ sqrt(2) w_c/w) of a plain second-order Butterworth high-pass on
+displacement, which at 0.025 Hz leaves a 16 deg phase lead at the 0.124 Hz encounter peak of
+SS6 head seas at 20 kn -- far too much for pitch prediction.  The s^3 factor means
+  * a constant accelerometer bias (or gravity mismatch, or a constant tilt error) gives zero
+    steady displacement (the s^2 of double integration plus one more zero at DC), and
+  * a linear drift of the bias gives a constant offset only.
+All five poles at -w_c (critically damped) give the smallest low-frequency overshoot among the
+designs tried (max |H| = 1.95 near 1.6 w_c, against 3.8 for a Butterworth denominator) and a
+monotone transient.
+
+Residual error of the default corner 0.01 Hz (|H|, phase of H, |1 - H| = relative error):
+
+    f (Hz)   |H|     phase (deg)  |1-H|
+    0.03     1.284   -1.64        0.285
+    0.05     1.057   -2.49        0.073
+    0.07     1.017   -1.26        0.028
+    0.10     1.004   -0.50        0.0098
+    0.124    1.002   -0.28        0.0052   (SS6 peak, 20 kn head seas)
+    0.20     1.000   -0.07        0.0012
+
+(Negative phase = the estimate lags the truth.)  Weighted by an SS6 Bretschneider spectrum in
+encounter frequency at 20 kn head seas, the rms of (1 - H) is 0.6 % of the displacement rms.
+The price is the settling time after a (re)start: the impulse response of 1 - H decays like
+t^4 exp(-w_c t); ``HeaveFilter.settling_time()`` (~12 tau, about 190 s at 0.01 Hz) is the
+default warm-up during which the compensator flags its output as not settled.
+
+Discretisation: the filter runs as a state-space system in time normalised by w_c (so its
+coefficients are O(1) whatever the corner), discretised exactly for each sample interval with a
+first-order hold on the acceleration (a piecewise-linear input), so irregular IMU sample times are
+handled exactly and there is no added delay.
+
+Streaming
+---------
+``HeaveCompensator`` takes IMU samples and range samples with their own stamps at their own
+rates; the displacement and the beam tilt are linearly interpolated to each range instant.  A
+range that is newer than the latest IMU sample waits (up to ``max_range_wait_s``) until the IMU
+covers it.  Non-finite IMU data or a gap in the IMU longer than ``max_imu_gap_s`` resets the
+filter (state 'reset' -> 'warming_up' -> 'ok') and is counted with a reason.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import math
+from collections import deque
+from typing import Optional
+
+import numpy as np
+from scipy import linalg, signal
+
+from .units import G
+
+# Normalised design (time in units of 1/w_c): numerator/denominator of z_hat / a * w_c^2.
+_DEN = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])  # (s + 1)^5
+_NUM = np.array([1.0, 5.0, 10.0, 0.0])  # s (s^2 + 5 s + 10)
+
+
+def quaternion_rotation(q) -> np.ndarray:
+    """Rotation matrix (body -> world) of the quaternion q = (x, y, z, w); normalised first."""
+    x, y, z, w = (float(v) for v in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not math.isfinite(n) or n < 1e-9:
+        raise ValueError(f"quaternion {tuple(q)} is not a rotation")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quaternion_rotations(q) -> np.ndarray:
+    """Vectorised ``quaternion_rotation`` for an (n, 4) array of (x, y, z, w): (n, 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+
+
+def vertical_acceleration(q, specific_force, g: float = G) -> tuple[float, float]:
+    """(a_z, cos_tilt): world vertical acceleration (m/s^2, z up) and the beam's cos(tilt).
+
+    ``specific_force`` is in the body frame and includes gravity (level and resting: (0, 0, g)).
+    cos(tilt) is the world z component of the body z axis = the cosine of the angle between the
+    downward beam (body -z) and the downward vertical.
+    """
+    r = quaternion_rotation(q)
+    f = np.asarray(specific_force, dtype=float)
+    return float(r[2] @ f) - g, float(r[2, 2])
+
+
+class HeaveFilter:
+    """Streaming acceleration -> displacement filter z_hat / a = s (s^2+5w s+10w^2) / (s+w)^5."""
+
+    ORDER = 5
+
+    def __init__(self, corner_hz: float = 0.01):
+        if not (math.isfinite(corner_hz) and corner_hz > 0):
+            raise ValueError(f"corner_hz must be > 0, got {corner_hz}")
+        self.corner_hz = float(corner_hz)
+        self.wc = 2.0 * math.pi * self.corner_hz
+        a, b, c, d = signal.tf2ss(_NUM, _DEN)
+        self._a = a * self.wc  # d/dt = w_c d/dtau
+        self._b = b[:, 0] * self.wc
+        self._c = c[0] / self.wc**2
+        assert abs(float(d[0, 0])) == 0.0
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self._x = np.zeros(self.ORDER)
+        self._t: Optional[float] = None
+        self._a_last = 0.0
+        self.t_start: Optional[float] = None
+
+    @property
+    def started(self) -> bool:
+        return self._t is not None
+
+    @property
+    def displacement(self) -> float:
+        return float(self._c @ self._x)
+
+    def _discrete(self, dt: float):
+        key = int(round(dt * 1e7))  # 0.1 us buckets
+        hit = self._cache.get(key)
+        if hit is None:
+            dt = key * 1e-7
+            n = self.ORDER
+            m = np.zeros((n + 2, n + 2))
+            m[:n, :n] = self._a * dt
+            m[:n, n] = self._b * dt
+            m[n, n + 1] = 1.0
+            e = linalg.expm(m)
+            phi, g1, g2 = e[:n, :n], e[:n, n], e[:n, n + 1]
+            hit = (phi, g1 - g2, g2)  # x+ = phi x + (g1 - g2) a0 + g2 a1  (first-order hold)
+            if len(self._cache) > 256:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def step(self, t: float, a: float) -> float:
+        """Advance to time t (s) with the vertical acceleration a (m/s^2) sampled at t."""
+        if self._t is None:
+            self._t, self._a_last, self.t_start = t, a, t
+            return self.displacement
+        dt = t - self._t
+        if not dt > 0:
+            raise ValueError(f"sample time {t} is not after {self._t}")
+        phi, g0, g1 = self._discrete(dt)
+        self._x = phi @ self._x + g0 * self._a_last + g1 * a
+        self._t, self._a_last = t, a
+        return self.displacement
+
+    def response(self, freq_hz) -> np.ndarray:
+        """H(i w): complex ratio of the displacement estimate to the true displacement."""
+        s = 2j * np.pi * np.asarray(freq_hz, dtype=float) / self.wc
+        return s**2 * np.polyval(_NUM, s) / np.polyval(_DEN, s)
+
+    def settling_time(self, fraction: float = 0.01) -> float:
+        """Warm-up time (s): when the free response of the filter has decayed to ``fraction``.
+
+        After a (re)start the filter state is zero while the mount is already moving; the error
+        this leaves is a free response of the filter, whose slowest mode is the five-fold pole
+        at -w_c (envelope ~ (w_c t)^4 exp(-w_c t)).  Measured as the time after which the
+        impulse response of z_hat / a (an initial velocity error) stays below ``fraction`` of
+        its peak; it scales as 1 / w_c (12.7 / w_c, 202 s at 0.01 Hz for 1 %).
+        """
+        a, b, c, _ = signal.tf2ss(_NUM, _DEN)
+        tau = np.linspace(0.0, 80.0, 8001)
+        step = linalg.expm(a * (tau[1] - tau[0]))
+        x, y = b[:, 0].copy(), np.empty(tau.size)
+        for i in range(tau.size):
+            y[i] = c[0] @ x
+            x = step @ x
+        big = np.nonzero(np.abs(y) > fraction * np.abs(y).max())[0]
+        return float(tau[big[-1]] / self.wc)
+
+
+@dataclasses.dataclass(frozen=True)
+class Elevation:
+    """A compensated reading at the instant ``t`` (s) of its range sample."""
+
+    t: float
+    eta: float  # wave elevation at the probe, m, z up, relative to the calm waterline
+    range: float  # as measured, m
+    mount_z: float  # estimated mount displacement, m
+    cos_tilt: float
+    settled: bool  # False during the filter's warm-up after a (re)start
+
+
+class HeaveCompensator:
+    """Streaming heave compensation: IMU samples + range samples -> ``Elevation`` values.
+
+    ``add_imu`` and ``add_range`` both return the list of ``Elevation`` that became computable
+    (a range waits until an IMU sample at or after its instant has arrived).  ``counts`` holds
+    counters by reason; ``state`` is one of 'no_imu', 'warming_up', 'ok', 'reset';
+    ``last_error`` the latest reason text.
+    """
+
+    def __init__(self, mount_height_m: float, corner_hz: float = 0.01,
+                 warmup_s: Optional[float] = None, max_imu_gap_s: float = 0.5,
+                 max_range_wait_s: float = 0.5, history_s: float = 5.0, g: float = G):
+        if not (math.isfinite(mount_height_m) and mount_height_m >= 0):
+            raise ValueError(f"mount_height_m must be >= 0, got {mount_height_m}")
+        self.mount_height_m = float(mount_height_m)
+        self.filter = HeaveFilter(corner_hz)
+        self.warmup_s = self.filter.settling_time() if warmup_s is None or warmup_s < 0 \
+            else float(warmup_s)
+        self.max_imu_gap_s = float(max_imu_gap_s)
+        self.max_range_wait_s = float(max_range_wait_s)
+        self.history_s = float(history_s)
+        self.g = float(g)
+        self.counts: dict[str, int] = {}
+        self.last_error = ""
+        self.resets = 0
+        self._state = "no_imu"
+        self._ht: list[float] = []  # IMU history: stamps, displacement, cos(tilt)
+        self._hz: list[float] = []
+        self._hc: list[float] = []
+        self._pending: deque = deque()  # (t, range) waiting for the IMU to cover t
+
+    # -- bookkeeping -------------------------------------------------------------------------
+    def _count(self, reason: str, detail: str = "") -> None:
+        self.counts[reason] = self.counts.get(reason, 0) + 1
+        if detail:
+            self.last_error = f"{reason}: {detail}"
+
+    @property
+    def state(self) -> str:
+        if self._state == "reset" or not self.filter.started:
+            return self._state
+        return "ok" if self._ht and self._ht[-1] - self.filter.t_start >= self.warmup_s \
+            else "warming_up"
+
+    def reset(self, reason: str, detail: str = "") -> None:
+        """Clear the filter and the IMU history; pending ranges are dropped with ``reason``."""
+        if self.filter.started:
+            self.resets += 1
+        self._count(f"reset_{reason}", detail or reason)
+        for _ in self._pending:
+            self._count("range_dropped_reset")
+        self._pending.clear()
+        self.filter.reset()
+        self._ht.clear()
+        self._hz.clear()
+        self._hc.clear()
+        self._state = "reset"
+
+    # -- inputs ------------------------------------------------------------------------------
+    def add_imu(self, t: float, orientation, specific_force) -> list[Elevation]:
+        """One IMU sample: stamp (s), quaternion (x, y, z, w), body specific force (m/s^2)."""
+        try:
+            if not math.isfinite(t):
+                raise ValueError("stamp is not finite")
+            a, c = vertical_acceleration(orientation, specific_force, self.g)
+            if not (math.isfinite(a) and math.isfinite(c)):
+                raise ValueError("specific force is not finite")
+        except ValueError as exc:
+            self.reset("imu_invalid", f"IMU sample at t={t}: {exc}")
+            return []
+        if self._ht:
+            last = self._ht[-1]
+            if t <= last:
+                self._count("imu_stamp_not_increasing", f"IMU stamp {t:.6f} <= {last:.6f}")
+                return []
+            if t - last > self.max_imu_gap_s:
+                self.reset("imu_gap", f"IMU gap of {t - last:.3f} s > {self.max_imu_gap_s} s")
+        z = self.filter.step(t, a)
+        if self._state in ("reset", "no_imu"):
+            self._state = "running"
+        self._ht.append(t)
+        self._hz.append(z)
+        self._hc.append(c)
+        self._count("imu_samples")
+        if len(self._ht) > 64 and self._ht[-1] - self._ht[0] > 2 * self.history_s:
+            cut = bisect.bisect_left(self._ht, self._ht[-1] - self.history_s)
+            del self._ht[:cut], self._hz[:cut], self._hc[:cut]
+        return self._resolve()
+
+    def add_range(self, t: float, range_m: float) -> list[Elevation]:
+        """One range sample (m along the beam) at stamp t (s)."""
+        if not (math.isfinite(t) and math.isfinite(range_m)):
+            self._count("range_not_finite", f"range {range_m} at t={t}")
+            return []
+        self._pending.append((float(t), float(range_m)))
+        self._count("range_samples")
+        # ranges the IMU has not covered within max_range_wait_s of range time are dropped
+        while self._pending and self._pending[0][0] < t - self.max_range_wait_s \
+                and not (self._ht and self._ht[-1] >= self._pending[0][0]):
+            old = self._pending.popleft()
+            self._count("range_no_imu", f"no IMU sample after range at t={old[0]:.3f}")
+        return self._resolve()
+
+    def _resolve(self) -> list[Elevation]:
+        out: list[Elevation] = []
+        if not self._ht:
+            return out
+        t_last = self._ht[-1]
+        keep = deque()
+        t_start = self.filter.t_start
+        while self._pending:
+            t, r = self._pending.popleft()
+            if t > t_last:
+                keep.append((t, r))
+                continue
+            if t < self._ht[0]:
+                self._count("range_before_imu",
+                            f"range at t={t:.3f} precedes the IMU history ({self._ht[0]:.3f})")
+                continue
+            i = bisect.bisect_left(self._ht, t)
+            if self._ht[i] == t:
+                z, c = self._hz[i], self._hc[i]
+            else:
+                t0, t1 = self._ht[i - 1], self._ht[i]
+                w = (t - t0) / (t1 - t0)
+                z = self._hz[i - 1] + w * (self._hz[i] - self._hz[i - 1])
+                c = self._hc[i - 1] + w * (self._hc[i] - self._hc[i - 1])
+            eta = self.mount_height_m + z - r * c
+            out.append(Elevation(t, eta, r, z, c, t - t_start >= self.warmup_s))
+            self._count("elevations")
+        self._pending = keep
+        return out
+
+
+class KinematicMount:
+    """Kinematic verification signal: a bow mount heaving, pitching and rolling in a random sea.
+
+    Independent of the ship simulator: the wave elevation at the beam footprint is a random-phase
+    sum of ``n`` components of a Bretschneider spectrum (Hs, Tp) seen at the encounter
+    frequencies of ``speed_m_s`` in head seas; the mount's heave, pitch, roll and horizontal
+    motion are sums over the same components with fixed response amplitudes and phase lags.
+    ``sample(t)`` returns the ideal sensor outputs and the truth, all arrays over ``t``.
+    """
+
+    def __init__(self, hs_m: float = 5.0, tp_s: float = 12.4, speed_m_s: float = 10.29,
+                 mount_height_m: float = 20.0, n: int = 120, seed: int = 1,
+                 heave_gain: float = 0.9, pitch_gain: float = 0.6, roll_deg: float = 2.0,
+                 mount_x_m: float = 130.0, g: float = G):
+        rng = np.random.default_rng(seed)
+        wp = 2 * np.pi / tp_s
+        w = np.linspace(0.45 * wp, 4.0 * wp, n) * (1 + 0.3 / n * rng.uniform(-1, 1, n))
+        dw = np.gradient(w)
+        s = 5 / 16 * hs_m**2 * wp**4 / w**5 * np.exp(-1.25 * (wp / w) ** 4)
+        self.amp = np.sqrt(2 * s * dw)
+        self.we = w + w**2 / g * speed_m_s  # head seas
+        self.phase = rng.uniform(0, 2 * np.pi, n)
+        k = w**2 / g
+        rao = 1.0 / (1.0 + (k * 40.0) ** 2)  # a long ship follows long waves only
+        self.heave = heave_gain * rao * self.amp
+        self.heave_lag = 0.4 * (1 - rao) + 0.1
+        self.pitch = pitch_gain * rao * k * self.amp  # rad, ~ wave slope
+        self.roll = np.radians(roll_deg) / np.sqrt(n / 2) * rng.uniform(0.5, 1.5, n)
+        self.surge = 0.3 * self.amp
+        self.mount_height_m = mount_height_m
+        self.mount_x_m = mount_x_m
+        self.g = g
+
+    def _sum(self, coef, lag, t, deriv=0):
+        arg = np.outer(t, self.we) + self.phase - lag
+        we = self.we ** deriv
+        if deriv == 0:
+            return np.cos(arg) @ coef
+        if deriv == 1:
+            return -np.sin(arg) @ (coef * we)
+        return -np.cos(arg) @ (coef * we)
+
+    def sample(self, t) -> dict:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        eta = self._sum(self.amp, 0.0, t)
+        pitch = self._sum(self.pitch, np.pi / 2, t)  # positive bow-down (rotation about +y)
+        lever = self.mount_x_m  # bow-down pitch lowers a mount forward of the CG
+        z = self._sum(self.heave, self.heave_lag, t) - lever * pitch
+        az = self._sum(self.heave, self.heave_lag, t, 2) - lever * self._sum(
+            self.pitch, np.pi / 2, t, 2)
+        ax = self._sum(self.surge, 1.0, t, 2)
+        ay = self._sum(self.surge, 2.0, t, 2) * 0.5
+        roll = self._sum(self.roll, 0.7, t)
+        # body -> world rotation R = Ry(pitch) Rx(roll); quaternion (x, y, z, w)
+        cr, sr, cp, sp = np.cos(roll / 2), np.sin(roll / 2), np.cos(pitch / 2), np.sin(pitch / 2)
+        q = np.stack([cp * sr, sp * cr, -sp * sr, cp * cr], axis=1)
+        acc_world = np.stack([ax, ay, az + self.g], axis=1)  # a - g_vec, g_vec = (0, 0, -g)
+        r = quaternion_rotations(q)
+        f_body = np.einsum("nji,nj->ni", r, acc_world)  # R^T (a - g_vec)
+        cos_tilt = r[:, 2, 2]
+        rng = (self.mount_height_m + z - eta) / cos_tilt
+        return {"t": t, "eta_probe_true": eta, "mount_z": z, "range": rng,
+                "orientation": q, "specific_force": f_body, "cos_tilt": cos_tilt}
