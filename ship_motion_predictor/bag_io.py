@@ -23,7 +23,8 @@ topic                      type                            content
 
 Schemas are ``ros2msg`` text from :mod:`ros_messages`, messages CDR, chunks zstd, log_time =
 publish_time = header stamp.  Each channel carries rosbag2 Jazzy's ``offered_qos_profiles``
-YAML (version 9: string enums): best effort for the raw sensor topics, reliable for the rest.
+YAML (version 9: string enums; best effort for the raw sensor topics, reliable for the rest)
+and its ``topic_type_hash`` (RIHS01, from the installed type description).
 The trial description is an MCAP metadata record named ``ship_motion_predictor.trial``.
 """
 
@@ -139,6 +140,8 @@ def write_trial(path, trial, chunk_size: int = 1 << 20) -> Path:
     """
     from mcap.writer import CompressionType, Writer
 
+    from .rosbag2_mcap import type_hash
+
     path = Path(path)
     tmp = path.with_name(path.name + ".part")
     d = trial.data
@@ -155,7 +158,8 @@ def write_trial(path, trial, chunk_size: int = 1 << 20) -> Path:
                       for t in sorted(set(TOPIC_TYPES.values()))}
         chan = {topic: w.register_channel(
             topic=topic, message_encoding="cdr", schema_id=schema_ids[typ],
-            metadata={"offered_qos_profiles": TOPIC_QOS[topic], "topic_type_hash": ""})
+            metadata={"offered_qos_profiles": TOPIC_QOS[topic],
+                      "topic_type_hash": type_hash(typ)})
             for topic, typ in TOPIC_TYPES.items()}
         seq = dict.fromkeys(TOPIC_TYPES, 0)
 
