@@ -1,0 +1,214 @@
+"""Offline evaluation: run the streaming engine over a wave record and score it against pitch.
+
+The streaming path feeds :class:`~.streaming.StreamingPredictor` one sample at a time (the
+exact code the node runs).  The batch path resamples the whole record with ``np.interp`` and
+applies the same weight matrices as one FIR (a sliding-window mat-mul) -- for ``hybrid`` the
+Kalman forecaster is run sequentially over the grid (it is recursive) and its forecast term
+added per model version; on a clean record both paths agree to rounding.
+
+Scores per horizon T (Kaplan's measure, the relative error sigma_eps / sigma_theta): the
+first tau_e + T seconds after the first wave sample and every invalid prediction are skipped;
+measured pitch is interpolated linearly to t + T.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .streaming import StreamingConfig, StreamingPredictor, build_plan
+from .wave_forecast import KalmanWaveForecaster
+
+DEFAULT_HORIZONS_S = tuple(float(h) for h in range(13))
+
+
+def _horizon_index(config: StreamingConfig, horizons_s) -> np.ndarray:
+    dt = config.grid_dt_s
+    idx = np.rint(np.asarray(horizons_s, dtype=float) / dt).astype(int)
+    n_h = int(round(config.max_horizon_s / dt)) + 1
+    if np.any(idx < 0) or np.any(idx >= n_h):
+        raise ValueError(f"horizons must lie in [0, {config.max_horizon_s}] s")
+    return idx
+
+
+def stream_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | None = None):
+    """Run the engine sample by sample; returns (stamps, trajectories, stds, valid, engine)."""
+    engine = StreamingPredictor(kernel, config)
+    stamps, trajs, stds, valid = [], [], [], []
+    for ti, ei in zip(np.asarray(t_wave, float), np.asarray(eta, float)):
+        for p in engine.push(ti, ei):
+            stamps.append(p.stamp_s)
+            trajs.append(p.trajectory_rad)
+            stds.append(p.trajectory_std_rad)
+            valid.append(p.valid)
+    n_h = engine.n_h
+    return (np.asarray(stamps), np.asarray(trajs).reshape(-1, n_h),
+            np.asarray(stds).reshape(-1, n_h), np.asarray(valid, bool), engine)
+
+
+def batch_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | None = None):
+    """Vectorised path (no input hygiene: the record must be clean and increasing).
+
+    Returns (stamps, trajectories, valid) on the same grid as :func:`stream_predictions`.
+    """
+    config = config or StreamingConfig()
+    t_wave = np.asarray(t_wave, float)
+    eta = np.asarray(eta, float)
+    dt = config.grid_dt_s
+    k0 = int(math.ceil(t_wave[0] / dt - 1e-6))
+    k1 = int(math.floor(t_wave[-1] / dt + 1e-6))
+    stamps = np.arange(k0, k1 + 1) * dt
+    g = np.interp(stamps, t_wave, eta)
+    fc = KalmanWaveForecaster(dt, config.wave,
+                              n_cov=int(round(config.max_horizon_s / dt))
+                              + int(round(config.noncausal_span_s / dt)))
+    plan = build_plan(kernel, config, fc.n_fine)
+    n_taps = plan.w_rev.shape[1]
+    n = g.size
+    traj = np.full((n, plan.w_rev.shape[0]), np.nan)
+    valid = np.zeros(n, bool)
+    if n >= n_taps:
+        traj[n_taps - 1:] = sliding_window_view(g, n_taps) @ plan.w_rev.T
+        valid[n_taps - 1:] = True
+    if plan.method == "hybrid":
+        gains = {}
+        for k in range(n):
+            fc.step(g[k], lambda m, k=k: g[max(0, k - m + 1):k + 1])
+            if not fc.ready:
+                valid[k] = False
+                continue
+            if fc.version not in gains:
+                gains = {fc.version: plan.w_fore @ fc.model.gain}
+            if valid[k]:
+                traj[k] += gains[fc.version] @ fc.x
+    return stamps, traj, valid
+
+
+def score(stamps, traj, valid, horizons_s, t_pitch, pitch, config: StreamingConfig,
+          t_start: float, stds=None) -> dict:
+    """Per-horizon relative rms error, correlation, samples (and 1/2-sigma coverage)."""
+    idx = _horizon_index(config, horizons_s)
+    t_pitch = np.asarray(t_pitch, float)
+    pitch = np.asarray(pitch, float)
+    out = {"horizons_s": [float(i * config.grid_dt_s) for i in idx], "relative_rms_error": [],
+           "correlation": [], "samples": [], "rms_error_rad": [], "pitch_rms_rad": [],
+           "coverage_1sigma": [], "coverage_2sigma": []}
+    for i in idx:
+        T = i * config.grid_dt_s
+        ok = (valid & (stamps >= t_start + config.effective_length_s + T - 1e-9)
+              & (stamps + T >= t_pitch[0]) & (stamps + T <= t_pitch[-1]))
+        ok &= np.isfinite(traj[:, i])
+        n = int(ok.sum())
+        out["samples"].append(n)
+        if n < 2:
+            for key in ("relative_rms_error", "correlation", "rms_error_rad", "pitch_rms_rad",
+                        "coverage_1sigma", "coverage_2sigma"):
+                out[key].append(math.nan)
+            continue
+        truth = np.interp(stamps[ok] + T, t_pitch, pitch)
+        pred = traj[ok, i]
+        err = pred - truth
+        rms_e = float(np.sqrt(np.mean(err ** 2)))
+        rms_t = float(np.sqrt(np.mean(truth ** 2)))
+        out["rms_error_rad"].append(rms_e)
+        out["pitch_rms_rad"].append(rms_t)
+        out["relative_rms_error"].append(rms_e / rms_t if rms_t > 0 else math.nan)
+        out["correlation"].append(float(np.corrcoef(pred, truth)[0, 1]))
+        if stds is not None:
+            z = np.abs(err) / stds[ok, i]
+            out["coverage_1sigma"].append(float(np.mean(z <= 1.0)))
+            out["coverage_2sigma"].append(float(np.mean(z <= 2.0)))
+        else:
+            out["coverage_1sigma"].append(math.nan)
+            out["coverage_2sigma"].append(math.nan)
+    return out
+
+
+def evaluate(t_wave, eta, t_pitch, pitch, kernel: Callable,
+             config: StreamingConfig | None = None, horizons_s=DEFAULT_HORIZONS_S,
+             path: str = "streaming") -> dict:
+    """Score the predictor on a record.  ``path`` = 'streaming' (the engine) or 'batch'.
+
+    Returns {"method", "path", "horizons_s", "relative_rms_error", "correlation", "samples",
+    "rms_error_rad", "pitch_rms_rad", "coverage_1sigma", "coverage_2sigma", "counters"}.
+    """
+    config = config or StreamingConfig()
+    t_wave = np.asarray(t_wave, float)
+    if path == "streaming":
+        stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, config)
+        counters = dict(engine.counters)
+    elif path == "batch":
+        stamps, traj, valid = batch_predictions(t_wave, eta, kernel, config)
+        stds, counters = None, {}
+    else:
+        raise ValueError("path must be 'streaming' or 'batch'")
+    res = {"method": config.method, "path": path}
+    res.update(score(stamps, traj, valid, horizons_s, t_pitch, pitch, config,
+                     float(t_wave[0]), stds))
+    res["counters"] = counters
+    return res
+
+
+def evaluate_wave_forecast(t, eta, horizons_s=(1.0, 2.0, 3.0, 4.0, 5.0),
+                           config: StreamingConfig | None = None) -> dict:
+    """Score the Kalman wave forecast alone against the elevation observed later.
+
+    The record goes through the engine's input hygiene (method 'hybrid', zero kernel); at each
+    valid grid instant t the forecast eta_hat(t + L) is compared with the clean record
+    interpolated at t + L (only where a clean sample lies within ``max_gap_s``).  Also returns
+    the persistence baseline (eta_hat = eta(t)).
+    """
+    base = config or StreamingConfig()
+    horizons = np.asarray(horizons_s, float)
+    from dataclasses import replace
+    cfg = replace(base, method="hybrid", horizon_s=0.0,
+                  wave=replace(base.wave, horizon_s=max(base.wave.horizon_s,
+                                                        float(horizons.max()))))
+    engine = StreamingPredictor(lambda s: np.zeros_like(np.asarray(s, float)), cfg)
+    dt = cfg.grid_dt_s
+    lead = np.rint(horizons / dt).astype(int)
+    if np.any(lead < 1):
+        raise ValueError("wave-forecast horizons must be >= one grid step")
+    t = np.asarray(t, float)
+    eta = np.asarray(eta, float)
+    stamps, fcs, now = [], [], []
+    accepted = np.zeros(t.size, bool)
+    for i, (ti, ei) in enumerate(zip(t, eta)):
+        before = engine.counters["accepted"]
+        preds = engine.push(ti, ei)
+        accepted[i] = engine.counters["accepted"] > before
+        if preds and preds[-1].valid:
+            mean, _ = engine.forecaster.forecast()
+            stamps.append(preds[-1].stamp_s)
+            fcs.append(mean[lead - 1])
+            now.append(engine._history(1)[0])
+    stamps = np.asarray(stamps)
+    fcs = np.asarray(fcs).reshape(-1, lead.size)
+    now = np.asarray(now)
+    tc, ec = t[accepted], eta[accepted]
+    out = {"method": "kalman_ar", "horizons_s": [float(x * dt) for x in lead],
+           "relative_rms_error": [], "persistence_relative_rms_error": [], "correlation": [],
+           "samples": [], "counters": dict(engine.counters)}
+    for j, L in enumerate(lead * dt):
+        target = stamps + L
+        pos = np.clip(np.searchsorted(tc, target), 1, max(tc.size - 1, 1))
+        near = np.minimum(np.abs(tc[pos] - target), np.abs(tc[pos - 1] - target))
+        ok = (target <= tc[-1]) & (near <= cfg.max_gap_s) if tc.size > 1 else np.zeros(0, bool)
+        n = int(ok.sum())
+        out["samples"].append(n)
+        if n < 2:
+            out["relative_rms_error"].append(math.nan)
+            out["persistence_relative_rms_error"].append(math.nan)
+            out["correlation"].append(math.nan)
+            continue
+        truth = np.interp(target[ok], tc, ec)
+        rms_t = float(np.sqrt(np.mean(truth ** 2)))
+        e = fcs[ok, j] - truth
+        out["relative_rms_error"].append(float(np.sqrt(np.mean(e ** 2))) / rms_t)
+        out["persistence_relative_rms_error"].append(
+            float(np.sqrt(np.mean((now[ok] - truth) ** 2))) / rms_t)
+        out["correlation"].append(float(np.corrcoef(fcs[ok, j], truth)[0, 1]))
+    return out
