@@ -420,6 +420,21 @@ class Rosbag2McapWriter:
         return dict(self._topics)
 
     @property
+    def close_overhead(self) -> int:
+        """Bytes :meth:`close` adds after the data written so far (final metadata record,
+        DataEnd, summary, footer), for size-based rotation; cached per chunk/topic count."""
+        key = (len(self._chunks), len(self._channels), len(self._metadata_indexes))
+        if getattr(self, "_overhead_key", None) != key:
+            md = (len(_record_bytes(Metadata(name="rosbag2", metadata={
+                "serialized_metadata": self._md_yaml()}))) + 200) if self._rosbag2_md else 0
+            self._overhead = (md + 13 + 36 + 200 * len(self._channels)
+                              + len(self._summary_bytes(0, self._chunks,
+                                                        self._metadata_indexes + [
+                                                            MetadataIndex(0, 0, "rosbag2")])))
+            self._overhead_key = key
+        return self._overhead
+
+    @property
     def first_log_time(self) -> int | None:
         times = [t for t in (self._start_time, self._buf_start) if t is not None]
         return min(times) if times else None
@@ -733,8 +748,8 @@ class RotatingBagWriter:
 
     File names: ``output_file`` for the first file if given (later ones ``<stem>_<n>.mcap``),
     else ``<output_dir>/<prefix>_<start time>.mcap`` (``_<n>`` appended on a name clash).
-    ``max_file_size``: bytes (0 = no limit), checked before each message including the open
-    chunk; ``max_file_duration_s``: log-time span of one file (0 = no limit).
+    ``max_file_size``: bytes (0 = no limit) of the finished file, checked before each message
+    (data written + the open chunk uncompressed + the summary to come); ``max_file_duration_s``: log-time span of one file (0 = no limit).
     """
 
     def __init__(self, output_dir: str | Path = ".", prefix: str = "rosbag2",
@@ -799,7 +814,7 @@ class RotatingBagWriter:
         w = self.writer
         if w.message_count:
             if self.max_file_size and (w.bytes_written + w.pending_bytes + len(data) + 64
-                                       > self.max_file_size):
+                                       + w.close_overhead > self.max_file_size):
                 self.rotate()
             elif (self.max_file_duration_ns and w.first_log_time is not None
                   and log_time - w.first_log_time >= self.max_file_duration_ns):
