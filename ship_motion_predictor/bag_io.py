@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -253,6 +254,9 @@ class _Bag:
         if self.summary is not None and topic not in known:
             have = ", ".join(sorted(known)) or "none"
             raise BagError(f"{self.path} has no topic {topic} (topics: {have})")
+        fast = self._raw_indexed(topic)
+        if fast is not None:
+            return fast
         times, payloads, schema_name = [], [], None
         try:
             for schema, channel, msg in self.reader.iter_messages(topics=[topic]):
@@ -270,6 +274,65 @@ class _Bag:
                 raise BagError(f"{self.path} has no topic {topic}")
             schema_name = known[topic][0]
         return schema_name, times, payloads
+
+
+    def _raw_indexed(self, topic: str):
+        """Fast path: only this topic's messages, located through the chunks' message indexes
+        (what rosbag2 and mcap writers emit); None when the file lacks them."""
+        summary = self.summary
+        if summary is None or not summary.chunk_indexes:
+            return None
+        cids = [cid for cid, ch in summary.channels.items() if ch.topic == topic]
+        if len(cids) != 1 or summary.channels[cids[0]].message_encoding != "cdr":
+            return None
+        cid = cids[0]
+        schema = summary.schemas.get(summary.channels[cid].schema_id)
+        times, payloads = [], []
+        fh = self.fh
+        try:
+            for ci in sorted(summary.chunk_indexes, key=lambda c: c.message_start_time):
+                if not ci.message_index_offsets:
+                    return None  # chunks without message indexes: scan instead
+                off = ci.message_index_offsets.get(cid)
+                if off is None:
+                    continue
+                fh.seek(off)
+                head = fh.read(15)
+                if head[0] != 0x07:
+                    return None
+                n_bytes = struct.unpack_from("<I", head, 11)[0]
+                index = np.frombuffer(fh.read(n_bytes), "<u8").reshape(-1, 2)
+                start = ci.chunk_start_offset + 9 + 28 + 4 + len(ci.compression.encode()) + 8
+                fh.seek(start)
+                chunk = _decompress(fh.read(ci.compressed_size), ci.compression,
+                                    ci.uncompressed_size)
+                if chunk is None:
+                    return None
+                for log_time, at in index.tolist():
+                    length = struct.unpack_from("<Q", chunk, at + 1)[0]
+                    payloads.append(chunk[at + 31:at + 9 + length])
+                    times.append(log_time)
+        except (OSError, struct.error, ValueError, IndexError):
+            return None
+        order = np.argsort(np.asarray(times, np.int64), kind="stable")
+        if np.any(order != np.arange(order.size)):
+            times = [times[i] for i in order]
+            payloads = [payloads[i] for i in order]
+        return (schema.name if schema else ""), times, payloads
+
+
+def _decompress(data: bytes, compression: str, size: int):
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    return None
 
 
 def list_topics(path) -> dict:
