@@ -40,6 +40,7 @@ import numpy as np
 from . import ros_messages as rm
 
 TRIAL_METADATA_NAME = "ship_motion_predictor.trial"
+WAVE_RECORD_METADATA_NAME = "ship_motion_predictor.wave_record"
 
 WAVE_HEIGHT = "/wave_height"
 SHIP_IMU = "/ship/imu"
@@ -195,6 +196,43 @@ def write_trial(path, trial, chunk_size: int = 1 << 20) -> Path:
     return path
 
 
+def write_wave_record(path, record) -> Path:
+    """Write a measured wave record (``wave_record.WaveRecord``: t_s epoch s, eta_m m) as
+    /wave_height PointStamped messages (frame 'wave_probe', stamp = sample time), plus a
+    ``ship_motion_predictor.wave_record`` metadata record (source and row counts)."""
+    from mcap.writer import CompressionType, Writer
+
+    from .rosbag2_mcap import type_hash
+
+    t = np.asarray(record.t_s, float)
+    eta = np.asarray(record.eta_m, float)
+    if t.shape != eta.shape or t.ndim != 1:
+        raise ValueError("wave record needs 1-D t_s and eta_m of equal length")
+    stamps = np.rint(t * 1e9).astype(np.int64)
+    if np.any(np.diff(stamps) <= 0):
+        raise ValueError("wave record stamps must be strictly increasing")
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    enc = rm.encoder(POINT_STAMPED)
+    with open(tmp, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="ship_motion_predictor.bag_io")
+        sid = w.register_schema(name=POINT_STAMPED, encoding="ros2msg",
+                                data=rm.message_definition(POINT_STAMPED).encode())
+        cid = w.register_channel(topic=WAVE_HEIGHT, message_encoding="cdr", schema_id=sid,
+                                 metadata={"offered_qos_profiles": TOPIC_QOS[WAVE_HEIGHT],
+                                           "topic_type_hash": type_hash(POINT_STAMPED)})
+        for i, (t_ns, z) in enumerate(zip(stamps.tolist(), eta.tolist())):
+            w.add_message(cid, log_time=t_ns, publish_time=t_ns, sequence=i,
+                          data=enc(_point(t_ns, PROBE_FRAME, z)))
+        meta = {"source": str(getattr(record, "source", ""))}
+        meta.update({f"count_{k}": str(v) for k, v in getattr(record, "counts", {}).items()})
+        w.add_metadata(WAVE_RECORD_METADATA_NAME, meta)
+        w.finish()
+    os.replace(tmp, path)
+    return path
+
+
 # -- reading --------------------------------------------------------------------------------
 
 class _Bag:
@@ -341,11 +379,11 @@ def list_topics(path) -> dict:
         return bag.topics()
 
 
-def read_metadata(path) -> dict:
-    """The ``ship_motion_predictor.trial`` metadata record as a dict of strings ({} if none)."""
+def read_metadata(path, name: str = TRIAL_METADATA_NAME) -> dict:
+    """The metadata record ``name`` (default: the trial's) as a dict of strings ({} if none)."""
     with _Bag(path) as bag:
         for record in bag.reader.iter_metadata():
-            if record.name == TRIAL_METADATA_NAME:
+            if record.name == name:
                 return dict(record.metadata)
     return {}
 

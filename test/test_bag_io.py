@@ -237,3 +237,24 @@ def test_full_trial_speed(tmp_path):
     assert t1 - t0 < 10.0
     print(f"simulate+write {t1 - t0:.2f} s, read wave+pitch {t2 - t1:.2f} s, "
           f"{path.stat().st_size / 1e6:.1f} MB")
+
+
+def test_wave_record_bag(tmp_path):
+    """A measured record (gappy, irregular stamps) as /wave_height, read back exactly."""
+    from types import SimpleNamespace
+
+    t = 1_631_000_000.0 + np.concatenate([np.arange(0, 10, 0.4), np.arange(30, 40, 0.4)])
+    eta = np.sin(t - t[0])
+    rec = SimpleNamespace(t_s=t, eta_m=eta, source="spot1945.csv",
+                          counts={"rows": 52, "malformed": 1})
+    path = bag_io.write_wave_record(tmp_path / "waves.mcap", rec)
+    t2, eta2 = bag_io.read_wave_height(path)
+    np.testing.assert_array_equal(eta2, eta)
+    np.testing.assert_allclose(t2, t, rtol=0, atol=1e-6)
+    assert bag_io.read_metadata(path) == {}
+    meta = bag_io.read_metadata(path, bag_io.WAVE_RECORD_METADATA_NAME)
+    assert meta == {"source": "spot1945.csv", "count_rows": "52", "count_malformed": "1"}
+    assert list(bag_io.list_topics(path)) == ["/wave_height"]
+    with pytest.raises(ValueError, match="increasing"):
+        bag_io.write_wave_record(tmp_path / "bad.mcap",
+                                 SimpleNamespace(t_s=t[::-1], eta_m=eta))
