@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -209,7 +210,8 @@ class StreamingPredictor:
         self._last_t: float | None = None
         self._last_v = 0.0
         self._next_k: int | None = None
-        self._interval: float | None = None  # usual input interval (EMA), s
+        self._interval: float | None = None  # usual input interval (median of last 5), s
+        self._recent = deque(maxlen=5)
         self._rate_ref: float | None = None
         self._pos = -1
         self._filled = 0
@@ -308,8 +310,7 @@ class StreamingPredictor:
                                                                           0.5 * self.dt)
         if bridged:
             cnt["gaps_bridged"] += 1
-        else:
-            self._track_rate(gap)
+        self._track_rate(gap)
         out = []
         t0, v0 = self._last_t, self._last_v
         tol = 1e-6 * self.dt
@@ -334,11 +335,12 @@ class StreamingPredictor:
         return []
 
     def _track_rate(self, interval: float) -> None:
-        if self._interval is None:
-            self._interval = self._rate_ref = interval
-            return
-        self._interval += 0.1 * (interval - self._interval)
-        if abs(self._interval - self._rate_ref) > 0.2 * self._rate_ref:
+        """Usual input interval = median of the last 5; a >20 % move is a rate change."""
+        self._recent.append(interval)
+        self._interval = float(np.median(self._recent))
+        if self._rate_ref is None:
+            self._rate_ref = self._interval
+        elif abs(self._interval - self._rate_ref) > 0.2 * self._rate_ref:
             self.counters["rate_changes"] += 1
             self._rate_ref = self._interval
 

@@ -1,0 +1,247 @@
+"""Streaming engine: hygiene counters, refilling, hybrid identities, bounded memory, timing."""
+
+import time
+
+import numpy as np
+import pytest
+
+from ship_motion_predictor import transfer_function as tfm
+from ship_motion_predictor.encounter_frequency import encounter_frequency, transport_wavenumber
+from ship_motion_predictor.kernel import pitch_kernel
+from ship_motion_predictor.streaming import StreamingConfig, StreamingPredictor
+from ship_motion_predictor.units import knots_to_m_s
+
+DT = 0.1
+
+
+@pytest.fixture(scope="module")
+def kernel():
+    tf = tfm.forrestal()
+    return pitch_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
+
+
+def _sea(duration, seed=0, hs=5.0, tp=12.0):
+    """Random-phase long-crested head sea at the probe (Bretschneider), 20 kn, on DT."""
+    rng = np.random.default_rng(seed)
+    tf = tfm.forrestal()
+    v = knots_to_m_s(20.0)
+    w = np.sort(rng.uniform(0.2, 2.5, 300))
+    wp = 2 * np.pi / tp
+    s = 5 / 16 * hs ** 2 * wp ** 4 / w ** 5 * np.exp(-1.25 * (wp / w) ** 4)
+    a = np.sqrt(2 * s * 2.3 / w.size)
+    we = encounter_frequency(w, v, 0.0)
+    ph = rng.uniform(0, 2 * np.pi, w.size)
+    t = np.arange(int(round(duration / DT))) * DT
+    eta = np.cos(np.outer(t, we) + ph) @ a
+    trans = tf.pitch(w, v, 0.0) * np.exp(-1j * transport_wavenumber(we, v, 0.0)
+                                         * tf.default_probe_x_m())
+    pitch = np.real(np.exp(1j * (np.outer(t, we) + ph)) @ (a * trans))
+    return t, eta, pitch
+
+
+def _push_all(engine, t, eta):
+    out = []
+    for ti, ei in zip(t, eta):
+        out.extend(engine.push(ti, ei))
+    return out
+
+
+def test_kernel_method_is_eq39_fir(kernel):
+    t, eta, _ = _sea(60.0)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel", horizon_s=6.0))
+    preds = _push_all(eng, t, eta)
+    assert len(preds) == t.size
+    assert [p.valid for p in preds].index(True) == 359  # tau_e = 36 s of history
+    p = preds[500]
+    for T in (0.0, 3.0, 6.0, 12.0):
+        w = kernel.predictor_weights(T, DT)
+        expect = w @ eta[500 - np.arange(w.size)]
+        assert p.trajectory_rad[int(round(T / DT))] == pytest.approx(expect, rel=1e-10,
+                                                                    abs=1e-15)
+    assert p.pitch_rad == p.trajectory_rad[60] and p.horizon_s == pytest.approx(6.0)
+    assert p.stamp_s == pytest.approx(t[500]) and p.method == "kernel"
+    assert np.all(p.trajectory_std_rad > 0)
+
+
+class _OracleForecaster:
+    """Stands in for the Kalman forecaster: its 'state' is the true future grid samples."""
+
+    def __init__(self, future, n_fine, n_cov):
+        self.future, self.n_fine, self.n_cov = future, n_fine, n_cov
+        self.version, self.refits, self._k, self._filters = 1, 0, -1, []
+        gain = np.eye(n_fine)
+
+        class _M:
+            pass
+        self.model = _M()
+        self.model.gain = gain
+        self.model.error_cov = np.zeros((n_cov, n_cov))
+
+    ready = True
+
+    def reset(self):
+        self._k = -1
+
+    def step(self, eta, history):
+        self._k += 1
+
+    @property
+    def x(self):
+        return self.future[self._k + 1:self._k + 1 + self.n_fine]
+
+
+def test_hybrid_with_perfect_forecast_is_full_causal_kernel(kernel):
+    t, eta, _ = _sea(80.0, seed=3)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="hybrid"))
+    real = eng.forecaster
+    eng.forecaster = _OracleForecaster(np.concatenate([eta, np.zeros(200)]), real.n_fine,
+                                       real.n_cov)
+    preds = _push_all(eng, t[:600], eta[:600])
+    n = int(round(36.0 / DT))
+    for k in (400, 520, 599):
+        p = preds[k]
+        assert p.valid
+        for h in (0, 30, 60, 90, 120):
+            kd = kernel(np.arange(h + n) * DT) * DT  # K(s) dt, s = 0 .. T + tau_e - dt
+            full = kd @ eta[k + h - np.arange(h + n)]  # Eq. (36)-(37), causal, untruncated
+            assert p.trajectory_rad[h] == pytest.approx(full, rel=1e-9, abs=1e-14)
+        # a perfect forecast removes the whole forecast part of the variance
+        assert p.trajectory_std_rad[120] < preds[k].trajectory_std_rad[0] * 3
+
+
+def test_hybrid_with_zero_forecast_window_is_kernel(kernel):
+    from ship_motion_predictor.wave_forecast import WaveForecastConfig
+    t, eta, _ = _sea(60.0, seed=4)
+    hy = StreamingPredictor(kernel, StreamingConfig(method="hybrid",
+                                                    wave=WaveForecastConfig(horizon_s=0.0)))
+    ke = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    a, b = _push_all(hy, t, eta)[-1], _push_all(ke, t, eta)[-1]
+    assert a.valid and b.valid
+    np.testing.assert_allclose(a.trajectory_rad, b.trajectory_rad, rtol=1e-12, atol=1e-16)
+
+
+def test_hygiene_cases_counted(kernel):
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    t, eta, _ = _sea(20.0, seed=5)
+    c = eng.counters
+    for i in range(50):
+        eng.push(t[i], eta[i])
+    assert c["accepted"] == 50 and c["grid_samples"] == 50
+    eng.push(t[50], float("nan"))
+    eng.push(t[50], float("inf"))
+    eng.push(t[50], -float("inf"))
+    eng.push(t[50], 20.0)  # |eta| > 15 m
+    eng.push(t[50], eta[49] + 3.0)  # 3 m in 0.1 s = 30 m/s > 10 m/s
+    eng.push(t[49], eta[49])  # repeated stamp
+    eng.push(t[30], eta[30])  # backwards
+    eng.push(float("nan"), 0.0)
+    assert (c["nan"], c["inf"], c["out_of_range"], c["spike_rate"], c["repeated"],
+            c["backwards"], c["bad_stamp"]) == (1, 2, 1, 1, 1, 1, 1)
+    assert c["grid_samples"] == 50  # nothing rejected reached the grid
+    out = eng.push(t[50], eta[50])  # a good sample after the spike is accepted
+    assert len(out) == 1 and c["accepted"] == 51
+    # short gap (0.7 s, samples 51..57 missing): bridged by interpolation
+    out = eng.push(t[58], eta[58])
+    assert [p.stamp_s for p in out] == pytest.approx(list(t[51:59]))
+    assert (c["gaps_bridged"], c["samples_bridged"], c["long_gaps"]) == (1, 7, 0)
+    v = eng._history(9)
+    np.testing.assert_allclose(v[1:8], np.interp(t[51:58], [t[50], t[58]], [eta[50], eta[58]]))
+    assert c["received"] == 60
+
+
+def test_long_gap_refills_and_recovers_after_tau_e(kernel):
+    t, eta, _ = _sea(200.0, seed=6)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="hybrid"))
+    keep = (t < 60.0) | (t >= 62.0)  # 2 s gap > max_gap 1 s
+    preds = _push_all(eng, t[keep], eta[keep])
+    assert eng.counters["long_gaps"] == 1 and eng.counters["gaps_bridged"] == 0
+    stamps = np.array([p.stamp_s for p in preds])
+    valid = np.array([p.valid for p in preds])
+    assert valid[(stamps > 37.0) & (stamps < 60.0)].all()
+    after = stamps >= 62.0 - 1e-9
+    first_valid = stamps[after & valid][0]
+    assert first_valid == pytest.approx(62.0 + 35.9)  # tau_e of clean history again
+    bad = [p for p in preds if 62.0 <= p.stamp_s < 97.85]
+    assert all(p.validity == "refilling" and np.isnan(p.pitch_rad) for p in bad)
+    assert valid[stamps >= first_valid].all()
+    assert eng.validity == "valid"
+
+
+def test_change_of_input_rate(kernel):
+    t, eta, _ = _sea(120.0, seed=7)
+    fast = t < 50.0
+    sel = np.concatenate([np.nonzero(fast)[0], np.nonzero(~fast)[0][::4]])  # 10 Hz -> 2.5 Hz
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    preds = _push_all(eng, t[sel], eta[sel])
+    c = eng.counters
+    assert c["rate_changes"] == 1 and c["long_gaps"] == 0
+    assert c["gaps_bridged"] == 3  # until 3 of the last 5 intervals are the new rate
+    assert eng.input_interval_s == pytest.approx(0.4, rel=1e-6)
+    stamps = np.array([p.stamp_s for p in preds])
+    np.testing.assert_allclose(np.diff(stamps), DT, atol=1e-9)  # grid stays uniform
+    assert stamps[-1] == pytest.approx(t[sel][-1])
+
+
+def test_memory_bounded_over_hours(kernel):
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    rng = np.random.default_rng(8)
+    n = int(3 * 3600 / DT)  # three hours at 10 Hz
+    tt = np.arange(n) * DT
+    ee = np.cos(0.8 * tt) + 0.1 * rng.standard_normal(n)
+    ring0, mem = eng._ring.size, None
+    for i in range(n):
+        eng.push(tt[i], ee[i])
+        if i == int(600 / DT):
+            mem = eng.memory_elements()
+    assert eng._ring.size == ring0 and eng.memory_elements() == mem
+    assert eng.counters["grid_samples"] == n
+
+
+def test_hybrid_memory_constant_and_refits(kernel):
+    t, eta, _ = _sea(900.0, seed=9)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="hybrid"))
+    _push_all(eng, t[:3000], eta[:3000])
+    mem = eng.memory_elements()
+    refits = eng.forecaster.refits
+    _push_all(eng, t[3000:], eta[3000:])
+    assert eng.memory_elements() == mem
+    assert eng.forecaster.refits - refits == pytest.approx(600 / 20, abs=1)
+
+
+def test_reconfigure_horizon_method_kernel(kernel):
+    t, eta, _ = _sea(80.0, seed=10)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel", horizon_s=6.0))
+    _push_all(eng, t[:500], eta[:500])
+    eng.reconfigure(horizon_s=3.0)
+    p = eng.push(t[500], eta[500])[0]
+    assert p.horizon_s == pytest.approx(3.0) and p.pitch_rad == p.trajectory_rad[30]
+    tf = tfm.forrestal()
+    k30 = pitch_kernel(tf, knots_to_m_s(30.0), 0.0, tf.default_probe_x_m())
+    eng.reconfigure(kernel=k30, method="hybrid")
+    p = eng.push(t[501], eta[501])[0]
+    assert p.method == "hybrid" and p.valid  # history is kept, the wave model refits at once
+    w = k30.predictor_weights(12.0, DT)
+    ref = StreamingPredictor(k30, StreamingConfig(method="kernel"))
+    q = _push_all(ref, t[:502], eta[:502])[-1]
+    assert q.trajectory_rad[120] == pytest.approx(w @ eta[501 - np.arange(w.size)], rel=1e-10)
+    assert eng.counters["reconfigurations"] == 2
+
+
+def test_step_time(kernel, capsys):
+    """Per-sample cost of push (a grid step per sample at 10 Hz), after warm-up."""
+    t, eta, _ = _sea(400.0, seed=11)
+    res = {}
+    for method in ("kernel", "hybrid"):
+        eng = StreamingPredictor(kernel, StreamingConfig(method=method))
+        _push_all(eng, t[:500], eta[:500])
+        dts = []
+        for ti, ei in zip(t[500:], eta[500:]):
+            t0 = time.perf_counter()
+            eng.push(ti, ei)
+            dts.append(time.perf_counter() - t0)
+        us = np.array(dts) * 1e6
+        res[method] = (np.median(us), np.percentile(us, 99))
+    with capsys.disabled():
+        print("\nstep time us (median, p99):",
+              {m: (round(a, 1), round(b, 1)) for m, (a, b) in res.items()})
+    assert res["kernel"][0] < 200.0 and res["hybrid"][0] < 200.0
