@@ -1,0 +1,107 @@
+"""Offline evaluation: streaming == batch, scoring rules, the SS6 benchmark, wave-forecast skill."""
+
+import numpy as np
+import pytest
+
+from ship_motion_predictor import transfer_function as tfm
+from ship_motion_predictor.encounter_frequency import encounter_frequency, transport_wavenumber
+from ship_motion_predictor.evaluation import (batch_predictions, evaluate,
+                                              evaluate_wave_forecast, stream_predictions)
+from ship_motion_predictor.kernel import pitch_kernel
+from ship_motion_predictor.streaming import StreamingConfig
+from ship_motion_predictor.units import knots_to_m_s
+
+DT = 0.1
+
+
+@pytest.fixture(scope="module")
+def kernel():
+    tf = tfm.forrestal()
+    return pitch_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
+
+
+def _sea(duration, seed=0, hs=5.0, tp=12.0, noise_m=0.0, n=400):
+    """SS6-like long-crested head sea, 20 kn: probe elevation (+ noise) and exact pitch."""
+    rng = np.random.default_rng(seed)
+    tf = tfm.forrestal()
+    v = knots_to_m_s(20.0)
+    w = np.sort(rng.uniform(0.2, 2.5, n))
+    wp = 2 * np.pi / tp
+    s = 5 / 16 * hs ** 2 * wp ** 4 / w ** 5 * np.exp(-1.25 * (wp / w) ** 4)
+    a = np.sqrt(2 * s * 2.3 / n)
+    we = encounter_frequency(w, v, 0.0)
+    ph = rng.uniform(0, 2 * np.pi, n)
+    t = np.arange(int(round(duration / DT))) * DT
+    arg = np.outer(t, we) + ph
+    eta = np.cos(arg) @ a
+    trans = tf.pitch(w, v, 0.0) * np.exp(-1j * transport_wavenumber(we, v, 0.0)
+                                         * tf.default_probe_x_m())
+    pitch = np.real(np.exp(1j * arg) @ (a * trans))
+    return t, eta + noise_m * rng.standard_normal(t.size), pitch
+
+
+@pytest.mark.parametrize("method", ["kernel", "hybrid"])
+def test_streaming_equals_batch(kernel, method):
+    t, eta, pitch = _sea(300.0, seed=1, noise_m=0.05)
+    t = t + 1.7e4  # absolute stamps, grid not starting at 0
+    cfg = StreamingConfig(method=method)
+    s1, tr1, sd1, v1, _ = stream_predictions(t, eta, kernel, cfg)
+    s2, tr2, v2 = batch_predictions(t, eta, kernel, cfg)
+    np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_array_equal(v1, v2)
+    assert v1.sum() > 2000
+    assert np.max(np.abs(tr1[v1] - tr2[v2])) < 1e-9
+    r1 = evaluate(t, eta, t, pitch, kernel, cfg, path="streaming")
+    r2 = evaluate(t, eta, t, pitch, kernel, cfg, path="batch")
+    np.testing.assert_allclose(r1["relative_rms_error"], r2["relative_rms_error"], atol=1e-9)
+    assert r1["samples"] == r2["samples"]
+
+
+def test_evaluate_result_and_skipping(kernel):
+    t, eta, pitch = _sea(120.0, seed=2)
+    bad = np.arange(600, 625)  # 2.5 s of NaN: a long gap, predictions invalid while refilling
+    eta = eta.copy()
+    eta[bad] = np.nan
+    cfg = StreamingConfig(method="kernel")
+    r = evaluate(t, eta, t, pitch, kernel, cfg, horizons_s=[0.0, 6.0])
+    assert {"method", "horizons_s", "relative_rms_error", "correlation", "samples"} <= set(r)
+    assert r["method"] == "kernel" and r["horizons_s"] == [0.0, 6.0]
+    assert r["counters"]["nan"] == 25 and r["counters"]["long_gaps"] == 1
+    # valid from 35.9 s to the gap and from 62.5 + 35.9 s on; skip the first tau_e + T;
+    # t + T must stay inside the record
+    valid = ((t >= 35.9 - 1e-9) & (t <= 59.9 + 1e-9)) | (t >= 62.5 + 35.9 - 1e-9)
+    for T, n in zip((0.0, 6.0), r["samples"]):
+        expect = np.sum(valid & (t >= 36.0 + T - 1e-9) & (t + T <= t[-1] + 1e-9))
+        assert n == expect
+    assert r["relative_rms_error"][0] < 0.15 and r["correlation"][0] > 0.98
+
+
+def test_ss6_head_sea_benchmark(kernel, capsys):
+    """Issue 3 targets on a synthetic SS6 20 kn head sea with 5 cm probe noise."""
+    t, eta, pitch = _sea(900.0, seed=3, noise_m=0.05)
+    hs = [float(h) for h in range(13)]
+    rk = evaluate(t, eta, t, pitch, kernel, StreamingConfig(method="kernel"), horizons_s=hs)
+    rh = evaluate(t, eta, t, pitch, kernel, StreamingConfig(method="hybrid"), horizons_s=hs)
+    ek, eh = np.array(rk["relative_rms_error"]), np.array(rh["relative_rms_error"])
+    with capsys.disabled():
+        print("\nT s     ", hs)
+        print("kernel  ", np.round(ek, 3).tolist())
+        print("hybrid  ", np.round(eh, 3).tolist())
+        print("hyb 1sig", np.round(rh["coverage_1sigma"], 2).tolist())
+        print("hyb 2sig", np.round(rh["coverage_2sigma"], 2).tolist())
+        print("ker 1sig", np.round(rk["coverage_1sigma"], 2).tolist())
+        print("ker 2sig", np.round(rk["coverage_2sigma"], 2).tolist())
+    assert eh[9] <= ek[6]
+    assert np.all(eh <= ek + 0.02)
+    for r in (rk, rh):
+        c1, c2 = np.array(r["coverage_1sigma"][1:]), np.array(r["coverage_2sigma"][1:])
+        assert np.all(np.abs(c1 - 0.68) <= 0.10) and np.all(np.abs(c2 - 0.95) <= 0.10)
+
+
+def test_wave_forecast_skill_beats_persistence():
+    t, eta, _ = _sea(400.0, seed=4, noise_m=0.05)
+    r = evaluate_wave_forecast(t, eta, [1.0, 2.0, 3.0])
+    assert r["horizons_s"] == [1.0, 2.0, 3.0] and len(r["samples"]) == 3
+    e, p = np.array(r["relative_rms_error"]), np.array(r["persistence_relative_rms_error"])
+    assert np.all(e < p) and e[0] < 0.7
+    assert min(r["samples"]) > 3000
