@@ -198,7 +198,7 @@ def cmd_evaluate(args):
         plot_evaluation(result, args.plot)
         result["plot"] = args.plot
     if args.json:
-        print(json.dumps(result.summary() if hasattr(result, "summary") else result))
+        print(json.dumps({k: v for k, v in result.items() if k != "series"}))
     else:
         print(format_table(result))
         if args.plot:

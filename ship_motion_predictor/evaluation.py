@@ -212,3 +212,86 @@ def evaluate_wave_forecast(t, eta, horizons_s=(1.0, 2.0, 3.0, 4.0, 5.0),
             float(np.sqrt(np.mean((now[ok] - truth) ** 2))) / rms_t)
         out["correlation"].append(float(np.corrcoef(fcs[ok, j], truth)[0, 1]))
     return out
+
+
+def evaluate_bag(path, tf, speed_m_s: float, heading_rad: float, probe_x_m: float,
+                 method: str = "kernel", horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
+                 config: StreamingConfig | None = None, series_horizon_s: float | None = None,
+                 wave_topic: str = "/wave_height", pitch_topic: str = "/ship/imu") -> dict:
+    """``ship-motion-predictor evaluate``: the streaming engine over a bag's wave record.
+
+    The kernel is built for (tf, V, beta, x1); predictions are scored against the pitch of
+    ``pitch_topic``.  The result is :func:`evaluate`'s dict plus the trial conditions and a
+    ``series`` (stamps t + T, predicted, std and measured pitch at ``series_horizon_s``,
+    default the largest horizon <= 6 s) for plotting.
+    """
+    from dataclasses import replace
+
+    from . import bag_io
+    from .kernel import pitch_kernel
+
+    horizons = [float(h) for h in horizons_s]
+    base = config or StreamingConfig()
+    cfg = replace(base, method=method,
+                  max_horizon_s=max(base.max_horizon_s, max(horizons)))
+    t_wave, eta = bag_io.read_point_z(path, wave_topic)
+    t_pitch, pitch = bag_io.read_pitch(path, topic=pitch_topic)
+    if t_wave.size < 2:
+        raise bag_io.BagError(f"{path}: {wave_topic} holds fewer than two samples")
+    if t_pitch.size < 2:
+        raise bag_io.BagError(f"{path}: {pitch_topic} holds fewer than two samples")
+    kernel = pitch_kernel(tf, speed_m_s, heading_rad, probe_x_m)
+    stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, cfg)
+    res = {"method": method, "path": "streaming", "bag": str(path)}
+    res.update(score(stamps, traj, valid, horizons, t_pitch, pitch, cfg,
+                     float(t_wave[0]), stds))
+    res["counters"] = dict(engine.counters)
+    res["conditions"] = {"ship": tf.name, "speed_m_s": speed_m_s,
+                         "heading_deg": math.degrees(heading_rad), "probe_x_m": probe_x_m,
+                         "effective_length_s": cfg.effective_length_s,
+                         "rate_hz": 1.0 / cfg.grid_dt_s}
+    sh = series_horizon_s
+    if sh is None:
+        sh = max([h for h in horizons if h <= 6.0] or [horizons[0]])
+    j = int(round(sh / cfg.grid_dt_s))
+    ok = (valid & np.isfinite(traj[:, j])
+          & (stamps >= t_wave[0] + cfg.effective_length_s + sh - 1e-9)
+          & (stamps + sh <= t_pitch[-1]))
+    t_for = stamps[ok] + sh
+    res["series"] = {"horizon_s": sh, "t_s": (t_for - t_wave[0]).tolist(),
+                     "predicted_rad": traj[ok, j].tolist(), "std_rad": stds[ok, j].tolist(),
+                     "measured_rad": np.interp(t_for, t_pitch, pitch).tolist()}
+    return res
+
+
+def format_table(result: dict) -> str:
+    """A plain-text table of one evaluation result (pitch or wave forecast)."""
+    lines = []
+    cond = result.get("conditions")
+    if cond:
+        lines.append(f"{result['method']} on {result.get('bag', '')}: {cond['ship']}, "
+                     f"V = {cond['speed_m_s']:.2f} m/s, beta = {cond['heading_deg']:g} deg, "
+                     f"x1 = {cond['probe_x_m']:.2f} m, tau_e = {cond['effective_length_s']:g} s")
+    else:
+        lines.append(f"{result['method']}")
+    cols = [("horizon_s", "T (s)", "{:>8.1f}"),
+            ("relative_rms_error", "rel.rms", "{:>8.3f}"),
+            ("persistence_relative_rms_error", "persist.", "{:>8.3f}"),
+            ("correlation", "corr", "{:>8.3f}"),
+            ("coverage_1sigma", "in 1sig", "{:>8.2f}"),
+            ("coverage_2sigma", "in 2sig", "{:>8.2f}"),
+            ("samples", "samples", "{:>8d}")]
+    cols = [c for c in cols if c[0] == "horizon_s" or c[0] in result]
+    lines.append("".join(f"{title:>8}" for _, title, _ in cols))
+    for i, h in enumerate(result["horizons_s"]):
+        row = []
+        for key, _, fmt in cols:
+            v = h if key == "horizon_s" else result[key][i]
+            row.append(f"{'n/a':>8}" if isinstance(v, float) and math.isnan(v) else fmt.format(v))
+        lines.append("".join(row))
+    rejected = {k: v for k, v in result.get("counters", {}).items()
+                if k in ("nan", "inf", "out_of_range", "spike_rate", "backwards", "repeated",
+                         "gaps_bridged", "long_gaps") and v}
+    if rejected:
+        lines.append("input hygiene: " + ", ".join(f"{k} {v}" for k, v in rejected.items()))
+    return "\n".join(lines)

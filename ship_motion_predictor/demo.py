@@ -1,0 +1,58 @@
+"""The main job (``make demo``): the default trial through the pipeline, then its evaluation.
+
+Default trial: Forrestal-class carrier, Sea State 6 (Hs 5 m, Tp 12.4 s), 20 kn, head seas,
+long-crested, 5 cm probe noise, 20 minutes at 10 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .units import knots_to_m_s
+
+DEFAULT_TRIAL = dict(speed_m_s=knots_to_m_s(20.0), heading_rad=0.0, hs_m=5.0, tp_s=12.4,
+                     spreading_s=0.0, noise_m=0.05, duration_s=1200.0, rate_hz=10.0, seed=1)
+HORIZONS_S = [0.0, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 12.0]
+
+
+def evaluate_and_report(bag: Path, out_dir: Path) -> dict:
+    """Evaluate ``bag`` with both methods, print the table, write the plot; return results."""
+    from . import bag_io
+    from .evaluation import evaluate_bag
+    from .plotting import plot_evaluation
+    from .transfer_function import load_transfer_function
+
+    meta = bag_io.read_metadata(bag)
+    tf = load_transfer_function(meta.get("ship"), meta.get("rao_path") or None)
+    cond = dict(tf=tf, speed_m_s=float(meta["speed_m_s"]),
+                heading_rad=float(meta["heading_rad"]), probe_x_m=float(meta["probe_x_m"]))
+    results = {m: evaluate_bag(bag, method=m, horizons_s=HORIZONS_S, **cond)
+               for m in ("kernel", "hybrid")}
+    print(f"\nrelative rms error sigma_eps/sigma_theta on {bag}")
+    print("  horizon (s) " + "".join(f"{h:>7g}" for h in HORIZONS_S))
+    for m, r in results.items():
+        print(f"  {m:<11} " + "".join(f"{e:>7.3f}" for e in r["relative_rms_error"]))
+    print("  Kaplan 1969 (model tests): 0.36-0.49 just under 6 s")
+    plot = out_dir / "demo_prediction.png"
+    plot_evaluation(results["hybrid"], plot)
+    print(f"plot: {plot.resolve()}")
+    return results
+
+
+def run_demo(out_dir="out", offline: bool = False) -> dict:
+    from .bag_io import write_trial
+    from .simulator import TrialConfig, simulate
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "demo_trial.mcap"
+    if offline:
+        trial = simulate(TrialConfig(**DEFAULT_TRIAL))
+        write_trial(bag, trial)
+        print(f"simulated the default trial: {bag}")
+    else:
+        from .graph_demo import run_graph
+
+        bag = run_graph(out, DEFAULT_TRIAL)
+    return evaluate_and_report(bag, out)
