@@ -6,8 +6,9 @@ Records every topic of the graph by default (new topics are picked up every
 ``discovery_period_s``), or the ``topics`` list / ``topic_regex`` (``exclude_regex`` removes);
 raw subscriptions (the CDR bytes are written, never deserialised), QoS adapted to the
 publishers' offers as rosbag2 does (best effort if any publisher is best effort, transient local
-only if all are).  log_time = receive time on the node clock (``use_sim_time`` follows /clock),
-publish_time = the publisher's source timestamp.
+only if all are).  log_time = receive time on the node clock (the DDS reception time, so late or batched
+callbacks do not reorder or squeeze messages; with ``use_sim_time`` the /clock time at the
+callback), publish_time = the publisher's source timestamp.
 
 Crash safety and errors: see :mod:`ship_motion_predictor.rosbag2_mcap`.  Chunks are closed every
 ``chunk_duration_s``; a write error (disk full, RLIMIT_FSIZE: SIGXFSZ is ignored so it surfaces
@@ -246,6 +247,12 @@ class Recorder(Node):
 
         def cb(data, info):
             now = clock.now().nanoseconds
+            received = info.get("received_timestamp") or 0
+            if received and not clock.ros_time_is_active:
+                # receive time = when DDS got it, not when the executor ran this callback
+                # (callbacks can be late and batched, e.g. while a chunk is being written);
+                # keeps the recorded order and intervals faithful.  On sim time: callback time.
+                now -= max(0, time.time_ns() - received)
             self._received += 1
             if self.failed is not None:
                 self.dropped += 1
