@@ -261,6 +261,9 @@ def evaluate_bag(path, tf, speed_m_s: float, heading_rad: float, probe_x_m: floa
     res["series"] = {"horizon_s": sh, "t_s": (t_for - t_wave[0]).tolist(),
                      "predicted_rad": traj[ok, j].tolist(), "std_rad": stds[ok, j].tolist(),
                      "measured_rad": np.interp(t_for, t_pitch, pitch).tolist()}
+    tk = np.arange(-10.0, cfg.effective_length_s + sh + cfg.grid_dt_s / 2, cfg.grid_dt_s)
+    res["series"]["kernel_t_s"] = tk.tolist()
+    res["series"]["kernel_rad_per_m_s"] = kernel(tk).tolist()
     return res
 
 
@@ -276,18 +279,19 @@ def format_table(result: dict) -> str:
         lines.append(f"{result['method']}")
     cols = [("horizon_s", "T (s)", "{:>8.1f}"),
             ("relative_rms_error", "rel.rms", "{:>8.3f}"),
-            ("persistence_relative_rms_error", "persist.", "{:>8.3f}"),
+            ("persistence_relative_rms_error", "persist", "{:>8.3f}"),
             ("correlation", "corr", "{:>8.3f}"),
             ("coverage_1sigma", "in 1sig", "{:>8.2f}"),
             ("coverage_2sigma", "in 2sig", "{:>8.2f}"),
             ("samples", "samples", "{:>8d}")]
     cols = [c for c in cols if c[0] == "horizon_s" or c[0] in result]
-    lines.append("".join(f"{title:>8}" for _, title, _ in cols))
+    lines.append("".join(f"{title:>9}" for _, title, _ in cols))
     for i, h in enumerate(result["horizons_s"]):
         row = []
         for key, _, fmt in cols:
             v = h if key == "horizon_s" else result[key][i]
-            row.append(f"{'n/a':>8}" if isinstance(v, float) and math.isnan(v) else fmt.format(v))
+            row.append(" " + (f"{'n/a':>8}" if isinstance(v, float) and math.isnan(v)
+                              else fmt.format(v)))
         lines.append("".join(row))
     rejected = {k: v for k, v in result.get("counters", {}).items()
                 if k in ("nan", "inf", "out_of_range", "spike_rate", "backwards", "repeated",

@@ -14,10 +14,14 @@ def _pyplot():
     return plt
 
 
-def plot_kernel(t, values, horizon_s, path, title=""):
+def plot_kernel(t, values, horizon_s, path=None, title="", ax=None):
     """K(t) with the parts dropped by Eq. (35) (t < 0) and Eq. (38) ([0, T)) shaded."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+    t = np.asarray(t)
+    values = np.asarray(values)
     ax.plot(t, values * 1e3, color="k", lw=1.2, label="K(t)")
     ax.axvspan(t.min(), 0, color="tab:red", alpha=0.12, label="t < 0 (Eq. 35)")
     if horizon_s > 0:
@@ -27,16 +31,17 @@ def plot_kernel(t, values, horizon_s, path, title=""):
     ax.set_ylabel("K (mrad / m / s)")
     ax.set_title(title or "Kaplan pitch kernel")
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if fig is not None:
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
 
 
 def plot_evaluation(result, path, window_s=120.0):
-    """Predicted against measured pitch at the largest horizon (Fig. 4) and error vs horizon."""
+    """Predicted against measured pitch (Fig. 4), error vs horizon, and the kernel (Fig. 2)."""
     plt = _pyplot()
     series = result["series"]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5))
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 9.5))
     t = np.asarray(series["t_s"])
     sel = t <= t[0] + window_s
     a1.plot(t[sel], np.degrees(np.asarray(series["measured_rad"]))[sel], "k--", lw=1.0,
@@ -58,6 +63,8 @@ def plot_evaluation(result, path, window_s=120.0):
     a2.set_ylim(bottom=0)
     a2.grid(alpha=0.3)
     a2.legend(fontsize=8)
+    plot_kernel(series["kernel_t_s"], series["kernel_rad_per_m_s"], series["horizon_s"],
+                title="pitch kernel K(t) (Eq. 34)", ax=a3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,0 +1,108 @@
+"""The command line end to end on short trials: outputs, JSON schema, one-line errors."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import SHARED
+
+CLI = [str(Path(sys.prefix) / "bin" / "ship-motion-predictor")]
+
+
+def run(*args, check=True):
+    proc = subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=120)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+@pytest.fixture(scope="module")
+def short_trial(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "trial.mcap"
+    run("simulate", "--out", path, "--duration-s", 150, "--noise-m", 0.05, "--seed", 3)
+    return path
+
+
+def test_simulate_then_evaluate_json(short_trial):
+    out = run("evaluate", short_trial, "--json", "--horizons", "0,2,6").stdout
+    res = json.loads(out)
+    assert {"method", "horizons_s", "relative_rms_error", "correlation", "samples"} <= set(res)
+    assert res["method"] == "kernel"
+    assert res["horizons_s"] == [0.0, 2.0, 6.0]
+    # 150 s trial, first tau_e + T skipped, 10 Hz
+    assert res["samples"][0] == pytest.approx((150 - 36) * 10, abs=15)
+    assert res["samples"][2] == pytest.approx((150 - 42 - 6) * 10, abs=15)
+    err = res["relative_rms_error"]
+    assert err[0] < 0.15 and err[0] < err[1] < err[2] < 0.6
+    assert res["correlation"][0] > 0.98
+    assert res["conditions"]["speed_m_s"] == pytest.approx(20 * 1852 / 3600)
+
+
+def test_evaluate_hybrid_table_and_plot(short_trial, tmp_path):
+    plot = tmp_path / "fig.png"
+    out = run("evaluate", short_trial, "--method", "hybrid", "--horizons", "0,9",
+              "--plot", plot).stdout
+    assert "hybrid" in out and "rel.rms" in out
+    assert plot.stat().st_size > 10_000
+
+
+def test_flags_override_metadata_and_are_needed_without_it(short_trial, tmp_path):
+    a = json.loads(run("evaluate", short_trial, "--json", "--horizons", "0").stdout)
+    b = json.loads(run("evaluate", short_trial, "--json", "--horizons", "0",
+                       "--speed-kn", "30").stdout)
+    assert b["conditions"]["speed_m_s"] != a["conditions"]["speed_m_s"]
+    assert b["relative_rms_error"][0] > a["relative_rms_error"][0]  # wrong speed, worse
+
+
+def test_kernel_command_writes_csv(tmp_path):
+    csv = tmp_path / "k.csv"
+    out = run("kernel", "--speed-kn", 30, "--horizon-s", 6, "--csv", csv).stdout
+    assert "energy at t < 0" in out
+    lines = csv.read_text().splitlines()
+    assert lines[0] == "t_s,kernel_rad_per_m_s,truncated_rad_per_m_s"
+    assert len(lines) > 500
+
+
+@pytest.mark.parametrize("args, message", [
+    (["evaluate", "/nonexistent.mcap"], "nonexistent"),
+    (["kernel", "--heading-deg", "150"], "following sea"),
+    (["simulate", "--out", "/tmp/x.mcap", "--hs-m", "3"], "--hs-m needs --tp-s"),
+    (["rao", "convert-mss", "/etc/hostname", "--out", "/tmp/x.csv"], ""),
+])
+def test_bad_arguments_give_one_line_and_status_2(args, message):
+    proc = run(*args, check=False)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert message in proc.stderr
+
+
+def test_evaluate_refuses_a_bag_without_pitch_or_metadata(tmp_path):
+    csv = tmp_path / "buoy.csv"
+    src = (SHARED / "data/waves/spotter1945_clallam_bay_2021_FLT.csv").read_text().splitlines()
+    csv.write_text("\n".join(src[:3000]) + "\n")
+    bag = tmp_path / "buoy.mcap"
+    out = run("import-waves", csv, "--out", bag).stdout
+    assert "gaps" in out
+    proc = run("evaluate", bag, check=False)
+    assert proc.returncode == 2 and "--speed-kn" in proc.stderr
+    res = json.loads(run("evaluate-waves", bag, "--json", "--horizons", "1,2").stdout)
+    assert res["horizons_s"] == [1.0, 2.0]
+    assert res["counters"]["long_gaps"] == 1  # the record's gap is kept, not papered over
+    # the forecast beats persistence on real water
+    for ar, pers in zip(res["relative_rms_error"], res["persistence_relative_rms_error"]):
+        assert ar < 0.85 * pers
+
+
+def test_rao_convert_mss(tmp_path):
+    out = tmp_path / "s175.csv"
+    run("rao", "convert-mss", SHARED / "data/rao/s175_shipx.mat", "--out", out)
+    from ship_motion_predictor.transfer_function import read_rao_csv
+
+    table = read_rao_csv(out)
+    assert table.length_m == pytest.approx(175.0)
+    assert table.heading_deg[0] == 0.0 and table.heading_deg[-1] == 90.0
