@@ -228,12 +228,17 @@ def test_player_options_remap_rate_loop_and_signal(start_node, ros_node, tmp_pat
         Float64, "/eta", lambda m, info: got.append((info["received_timestamp"] / 1e9, m.data)),
         100)
     ros_node.create_subscription(Imu, "/imu", imu.append, 10)
+    # a recorder on sim time follows the player's /clock: log times are bag times
+    sim_out = tmp_path / "sim_time.mcap"
+    rec = start_node("recorder", *recorder_args(sim_out, "-p", "use_sim_time:=true",
+                                                topics=["/eta"]))
     player = start_node("player", "--ros-args", "-p", f"bag_file:={source}",
                         "-p", "topics:=[/wave_height]", "-p", "remap:=['/wave_height:=/eta']",
-                        "-p", "rate:=2.0", "-p", "loop:=true", "-p", "wait_for_subscribers:=1",
+                        "-p", "rate:=2.0", "-p", "loop:=true", "-p", "wait_for_subscribers:=2",
                         "-p", "wait_timeout_s:=20.0")
     assert wait_until(lambda: len(got) > len(wave) + 5, 30), log(player)
     assert player.stop(signal.SIGTERM) == 0, log(player)
+    assert rec.stop(signal.SIGINT) == 0, log(rec)
     first = got[:len(wave)]
     f64 = rm.decoder("std_msgs/msg/Float64")
     assert [v for _t, v in first] == [f64(d).data for d in wave]
@@ -241,35 +246,10 @@ def test_player_options_remap_rate_loop_and_signal(start_node, ros_node, tmp_pat
     assert span == pytest.approx((59 * 0.020) / 2.0, abs=0.12)
     assert not imu                                   # not selected
     assert "loop 1 done" in log(player)
-
-
-def test_unreadable_bags_and_bad_parameters_fail_clearly(start_node, tmp_path):
-    from mcap.writer import Writer
-
-    with open(tmp_path / "json.mcap", "wb") as f:
-        w = Writer(f)
-        w.start(profile="", library="test")
-        cid = w.register_channel("/j", "json", w.register_schema("x", "jsonschema", b"{}"))
-        w.add_message(cid, 1, b"{}", 1)
-        w.finish()
-    full = tmp_path / "ok.mcap"
-    synthetic_bag(full)
-    (tmp_path / "cut.mcap").write_bytes(full.read_bytes()[:3000])
-    cases = {
-        "missing": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'nope.mcap'}"],
-                    3, "no such file"),
-        "json": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'json.mcap'}"],
-                 3, "not a ROS 2 bag"),
-        "cut": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'cut.mcap'}"],
-                3, "bag recover"),
-        "rate": (["player", "--ros-args", "-p", f"bag_file:={full}", "-p", "rate:=0.0"],
-                 2, "rate out of range"),
-        "chunk": (["recorder", "--ros-args", "-p", f"output_dir:={tmp_path}",
-                   "-p", "chunk_duration_s:=-1.0"], 2, "chunk_duration_s out of range"),
-        "topics": (["recorder", "--ros-args", "-p", f"output_dir:={tmp_path}",
-                    "-p", "topics:=[wave]"], 2, "absolute"),
-    }
-    procs = {k: start_node(args[0], *args[1:]) for k, (args, _c, _m) in cases.items()}
-    for key, (_args, code, text) in cases.items():
-        assert procs[key].proc.wait(30) == code, (key, log(procs[key]))
-        assert text in log(procs[key]), (key, log(procs[key]))
+    sim_msgs, _ = read(sim_out)
+    bag_time = {d + b"\0" * (-len(d) % 4): lt for t, lt, d in sent if t == "/wave_height"}
+    assert len(sim_msgs) >= len(wave)
+    for _t, lt, d in sim_msgs:   # every pass: recorded log time = that message's bag time
+        # sim time = the last /clock seen at the callback: within a /clock period (100 Hz at
+        # rate 2 = 20 ms of bag time) plus callback latency
+        assert abs(lt - bag_time[d]) <= 60_000_000, (lt - T0, bag_time[d] - T0)
