@@ -16,17 +16,15 @@ DEFAULT_TRIAL = dict(speed_m_s=knots_to_m_s(20.0), heading_rad=0.0, hs_m=5.0, tp
 HORIZONS_S = [0.0, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 12.0]
 
 
-def evaluate_and_report(bag: Path, out_dir: Path) -> dict:
+def evaluate_and_report(bag: Path, out_dir: Path, trial: dict, live: bool) -> dict:
     """Evaluate ``bag`` with both methods, print the table, write the plot; return results."""
-    from . import bag_io
-    from .evaluation import evaluate_bag
+    from .evaluation import evaluate_bag, score_recorded_predictions
     from .plotting import plot_evaluation
-    from .transfer_function import load_transfer_function
+    from .transfer_function import forrestal
 
-    meta = bag_io.read_metadata(bag)
-    tf = load_transfer_function(meta.get("ship"), meta.get("rao_path") or None)
-    cond = dict(tf=tf, speed_m_s=float(meta["speed_m_s"]),
-                heading_rad=float(meta["heading_rad"]), probe_x_m=float(meta["probe_x_m"]))
+    tf = forrestal()
+    cond = dict(tf=tf, speed_m_s=trial["speed_m_s"], heading_rad=trial["heading_rad"],
+                probe_x_m=tf.default_probe_x_m())
     results = {m: evaluate_bag(bag, method=m, horizons_s=HORIZONS_S, **cond)
                for m in ("kernel", "hybrid")}
     print(f"\nrelative rms error sigma_eps/sigma_theta on {bag}")
@@ -34,6 +32,13 @@ def evaluate_and_report(bag: Path, out_dir: Path) -> dict:
     for m, r in results.items():
         print(f"  {m:<11} " + "".join(f"{e:>7.3f}" for e in r["relative_rms_error"]))
     print("  Kaplan 1969 (model tests): 0.36-0.49 just under 6 s")
+    if live:
+        r = score_recorded_predictions(bag)
+        results["live"] = r
+        print(f"  live predictor (/predicted_pitch as recorded, hybrid, 6 s): relative rms "
+              f"error {r['relative_rms_error']:.3f} over {r['samples']} predictions, "
+              f"{100 * r['coverage_1sigma']:.0f} % inside 1 sigma, "
+              f"{100 * r['coverage_2sigma']:.0f} % inside 2 sigma")
     plot = out_dir / "demo_prediction.png"
     plot_evaluation(results["hybrid"], plot)
     print(f"plot: {plot.resolve()}")
@@ -55,4 +60,5 @@ def run_demo(out_dir="out", offline: bool = False) -> dict:
         from .graph_demo import run_graph
 
         bag = run_graph(out, DEFAULT_TRIAL)
-    return evaluate_and_report(bag, out)
+        print(f"recorded: {bag}")
+    return evaluate_and_report(bag, out, DEFAULT_TRIAL, live=not offline)

@@ -9,6 +9,12 @@ added per model version; on a clean record both paths agree to rounding.
 Scores per horizon T (Kaplan's measure, the relative error sigma_eps / sigma_theta): the
 first tau_e + T seconds after the first wave sample and every invalid prediction are skipped;
 measured pitch is interpolated linearly to t + T.
+
+With ``online_pitch`` (the default of :func:`evaluate` and :func:`evaluate_bag`) the measured
+pitch is also fed to the engine (``StreamingPredictor.push_pitch``) the way the node gets it
+from /ship/imu: interleaved by stamp, after each wave sample every pitch sample stamped at or
+before it, never a later one.  That only sets the engine's model-error term in the std (and
+its online skill); the predictions are the same with or without it.
 """
 
 from __future__ import annotations
@@ -34,16 +40,31 @@ def _horizon_index(config: StreamingConfig, horizons_s) -> np.ndarray:
     return idx
 
 
-def stream_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | None = None):
-    """Run the engine sample by sample; returns (stamps, trajectories, stds, valid, engine)."""
+def stream_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | None = None,
+                       t_pitch=None, pitch=None):
+    """Run the engine sample by sample; returns (stamps, trajectories, stds, valid, engine).
+
+    With ``t_pitch``/``pitch`` (the measured pitch record, stamps increasing) the pitch is fed
+    with ``push_pitch`` in time order: after the wave sample stamped t_i, every pitch sample
+    with stamp <= t_i not yet fed (no pitch from after the current wave stamp is ever used).
+    """
     engine = StreamingPredictor(kernel, config)
     stamps, trajs, stds, valid = [], [], [], []
-    for ti, ei in zip(np.asarray(t_wave, float), np.asarray(eta, float)):
+    t_wave = np.asarray(t_wave, float)
+    if (t_pitch is None) != (pitch is None):
+        raise ValueError("give both t_pitch and pitch, or neither")
+    tp = np.asarray(t_pitch, float) if t_pitch is not None else np.zeros(0)
+    pv = np.asarray(pitch, float) if pitch is not None else np.zeros(0)
+    j, n_p = 0, tp.size
+    for ti, ei in zip(t_wave, np.asarray(eta, float)):
         for p in engine.push(ti, ei):
             stamps.append(p.stamp_s)
             trajs.append(p.trajectory_rad)
             stds.append(p.trajectory_std_rad)
             valid.append(p.valid)
+        while j < n_p and tp[j] <= ti:
+            engine.push_pitch(tp[j], pv[j])
+            j += 1
     n_h = engine.n_h
     return (np.asarray(stamps), np.asarray(trajs).reshape(-1, n_h),
             np.asarray(stds).reshape(-1, n_h), np.asarray(valid, bool), engine)
@@ -129,8 +150,11 @@ def score(stamps, traj, valid, horizons_s, t_pitch, pitch, config: StreamingConf
 
 def evaluate(t_wave, eta, t_pitch, pitch, kernel: Callable,
              config: StreamingConfig | None = None, horizons_s=DEFAULT_HORIZONS_S,
-             path: str = "streaming") -> dict:
+             path: str = "streaming", online_pitch: bool = True) -> dict:
     """Score the predictor on a record.  ``path`` = 'streaming' (the engine) or 'batch'.
+
+    ``online_pitch``: feed the pitch record to the streaming engine as it would arrive (see
+    :func:`stream_predictions`), so its std includes the measured model-error term.
 
     Returns {"method", "path", "horizons_s", "relative_rms_error", "correlation", "samples",
     "rms_error_rad", "pitch_rms_rad", "coverage_1sigma", "coverage_2sigma", "counters"}.
@@ -138,7 +162,9 @@ def evaluate(t_wave, eta, t_pitch, pitch, kernel: Callable,
     config = config or StreamingConfig()
     t_wave = np.asarray(t_wave, float)
     if path == "streaming":
-        stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, config)
+        extra = (t_pitch, pitch) if online_pitch else (None, None)
+        stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, config,
+                                                               *extra)
         counters = dict(engine.counters)
     elif path == "batch":
         stamps, traj, valid = batch_predictions(t_wave, eta, kernel, config)
@@ -217,13 +243,15 @@ def evaluate_wave_forecast(t, eta, horizons_s=(1.0, 2.0, 3.0, 4.0, 5.0),
 def evaluate_bag(path, tf, speed_m_s: float, heading_rad: float, probe_x_m: float,
                  method: str = "kernel", horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
                  config: StreamingConfig | None = None, series_horizon_s: float | None = None,
-                 wave_topic: str = "/wave_height", pitch_topic: str = "/ship/imu") -> dict:
+                 wave_topic: str = "/wave_height", pitch_topic: str = "/ship/imu",
+                 online_pitch: bool = True) -> dict:
     """``ship-motion-predictor evaluate``: the streaming engine over a bag's wave record.
 
     The kernel is built for (tf, V, beta, x1); predictions are scored against the pitch of
     ``pitch_topic``.  The result is :func:`evaluate`'s dict plus the trial conditions and a
     ``series`` (stamps t + T, predicted, std and measured pitch at ``series_horizon_s``,
-    default the largest horizon <= 6 s) for plotting.
+    default the largest horizon <= 6 s) for plotting.  ``online_pitch``: feed the measured
+    pitch to the engine in time order (model-error term of the std, online skill).
     """
     from dataclasses import replace
 
@@ -241,11 +269,14 @@ def evaluate_bag(path, tf, speed_m_s: float, heading_rad: float, probe_x_m: floa
     if t_pitch.size < 2:
         raise bag_io.BagError(f"{path}: {pitch_topic} holds fewer than two samples")
     kernel = pitch_kernel(tf, speed_m_s, heading_rad, probe_x_m)
-    stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, cfg)
+    extra = (t_pitch, pitch) if online_pitch else (None, None)
+    stamps, traj, stds, valid, engine = stream_predictions(t_wave, eta, kernel, cfg, *extra)
     res = {"method": method, "path": "streaming", "bag": str(path)}
     res.update(score(stamps, traj, valid, horizons, t_pitch, pitch, cfg,
                      float(t_wave[0]), stds))
     res["counters"] = dict(engine.counters)
+    if online_pitch:
+        res["online_skill"] = engine.online_skill()
     res["conditions"] = {"ship": tf.name, "speed_m_s": speed_m_s,
                          "heading_deg": math.degrees(heading_rad), "probe_x_m": probe_x_m,
                          "effective_length_s": cfg.effective_length_s,
@@ -294,8 +325,37 @@ def format_table(result: dict) -> str:
                               else fmt.format(v)))
         lines.append("".join(row))
     rejected = {k: v for k, v in result.get("counters", {}).items()
-                if k in ("nan", "inf", "out_of_range", "spike_rate", "backwards", "repeated",
-                         "gaps_bridged", "long_gaps") and v}
+                if k in ("nan", "inf", "out_of_range", "spike_rate", "spike", "backwards",
+                         "repeated", "gaps_bridged", "long_gaps") and v}
     if rejected:
         lines.append("input hygiene: " + ", ".join(f"{k} {v}" for k, v in rejected.items()))
     return "\n".join(lines)
+
+
+def score_recorded_predictions(path, topic: str = "/predicted_pitch",
+                               pitch_topic: str = "/ship/imu") -> dict:
+    """Score the predictions a live predictor published (and the recorder kept) in ``path``.
+
+    ``topic`` holds geometry_msgs/PoseWithCovarianceStamped whose stamp is the instant the
+    prediction is for; each is compared with the measured pitch interpolated to that instant.
+    """
+    from . import bag_io
+
+    msgs = bag_io.read_topic(path, topic)
+    if not msgs:
+        raise bag_io.BagError(f"{path}: no messages on {topic}")
+    t_pitch, pitch = bag_io.read_pitch(path, topic=pitch_topic)
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in msgs])
+    q = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                   m.pose.pose.orientation.z, m.pose.pose.orientation.w] for _, m in msgs])
+    pred = bag_io.quaternion_pitch(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    std = np.sqrt([m.pose.covariance[28] for _, m in msgs])
+    ok = (stamps >= t_pitch[0]) & (stamps <= t_pitch[-1])
+    truth = np.interp(stamps[ok], t_pitch, pitch)
+    err = pred[ok] - truth
+    rms_t = float(np.sqrt(np.mean(truth**2)))
+    return {"topic": topic, "samples": int(ok.sum()),
+            "relative_rms_error": float(np.sqrt(np.mean(err**2)) / rms_t),
+            "correlation": float(np.corrcoef(pred[ok], truth)[0, 1]),
+            "coverage_1sigma": float(np.mean(np.abs(err) <= std[ok])),
+            "coverage_2sigma": float(np.mean(np.abs(err) <= 2 * std[ok]))}

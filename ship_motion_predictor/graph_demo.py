@@ -1,0 +1,112 @@
+"""Run the live graph on one trial: sea_simulator -> wave_sensor -> predictor, all recorded.
+
+Every node is started through its installed ``ros2 run`` executable
+(``<prefix>/lib/ship_motion_predictor/<exe>``) on sim time (the simulator publishes /clock,
+``time_scale`` trial seconds per wall second), so a 20-minute trial takes about a minute.
+The function returns the path of the recording once every process has exited.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+TIME_SCALE = 20.0
+
+
+def executable(name: str) -> Path:
+    """Where ``ros2 run ship_motion_predictor <name>`` looks (ament index prefix)."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        prefix = Path(get_package_prefix("ship_motion_predictor"))
+    except Exception:  # no index entry: a source checkout run from the venv
+        prefix = Path(sys.prefix)
+    path = prefix / "lib" / "ship_motion_predictor" / name
+    if not os.access(path, os.X_OK):
+        raise RuntimeError(f"{path} is missing: install the package first (make install)")
+    return path
+
+
+def _ros_env() -> dict:
+    env = dict(os.environ)
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _params(**kw) -> list[str]:
+    out = []
+    for k, v in kw.items():
+        if isinstance(v, bool):
+            v = "true" if v else "false"
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
+              log=print) -> Path:
+    """Run the graph on ``trial`` (TrialConfig fields, SI); return the recorded MCAP path."""
+    out_dir = Path(out_dir)
+    bag = out_dir / "demo_graph.mcap"
+    for old in (bag, Path(str(bag) + ".tmp")):
+        if old.exists():
+            old.unlink()
+    env = _ros_env()
+    logs = out_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    procs: dict[str, subprocess.Popen] = {}
+
+    def start(name, *args):
+        fh = open(logs / f"{name}.log", "w")
+        procs[name] = subprocess.Popen([str(executable(name)), "--ros-args", *args], env=env,
+                                       stdout=fh, stderr=subprocess.STDOUT,
+                                       start_new_session=True)
+
+    share = Path(env["AMENT_PREFIX_PATH"].split(os.pathsep)[0]) / "share" / "ship_motion_predictor"
+    heading_deg = math.degrees(trial["heading_rad"])
+    sim_time = _params(use_sim_time=True)
+    try:
+        start("recorder", *sim_time, *_params(output_file=str(bag)))
+        start("wave_sensor", *sim_time)
+        start("predictor", "--params-file", str(share / "config" / "predictor.yaml"), *sim_time,
+              *_params(method="hybrid", speed_m_s=trial["speed_m_s"], heading_deg=heading_deg))
+        time.sleep(3.0)  # discovery before the first sample
+        t0 = time.monotonic()
+        start("sea_simulator", *_params(
+            speed_m_s=trial["speed_m_s"], heading_deg=heading_deg, sea_state=0,
+            hs_m=trial["hs_m"], tp_s=trial["tp_s"], spreading_s=trial["spreading_s"],
+            noise_m=trial["noise_m"], duration_s=trial["duration_s"], rate_hz=trial["rate_hz"],
+            seed=trial["seed"], time_scale=time_scale, publish_clock=True,
+            wait_for_subscribers=1, linger_s=2.0))
+        log(f"graph running: {trial['duration_s']:g} s trial at {time_scale:g}x "
+            f"(logs in {logs})")
+        rc = procs["sea_simulator"].wait(timeout=trial["duration_s"] / time_scale * 3 + 60)
+        if rc != 0:
+            raise RuntimeError(f"sea_simulator exited with {rc}: see {logs / 'sea_simulator.log'}")
+        log(f"trial done in {time.monotonic() - t0:.0f} s wall time")
+        time.sleep(1.0)
+    finally:
+        for name in ("predictor", "wave_sensor", "recorder"):
+            p = procs.get(name)
+            if p and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+                log(f"{name} did not stop on SIGINT and was killed")
+    bad = {n: p.returncode for n, p in procs.items() if p.returncode != 0}
+    if bad:
+        raise RuntimeError(f"nodes exited with errors {bad}: see {logs}")
+    if not bag.exists():
+        raise RuntimeError(f"the recorder wrote no {bag}: see {logs / 'recorder.log'}")
+    return bag
