@@ -1,2 +1,45 @@
+# predictor: every parameter with its default (SI; heading in degrees, the paper's beta).
+# ros2 run ship_motion_predictor predictor --ros-args --params-file config/predictor.yaml
+# All but the read-only ones can be changed live (ros2 param set); invalid values are rejected with a reason.
 predictor:
-  ros__parameters: {}
+  ros__parameters:
+    # prediction horizon T of predicted_pitch (rounded to the grid; <= max_horizon_s) [s], range [0, 60]
+    horizon_s: 6.0
+    # T_max, end of predicted_pitch_trajectory [s], range [0, 60]
+    max_horizon_s: 12.0
+    # kernel = Kaplan's truncated kernel (Eq. 39); hybrid = kernel + Kalman wave forecast, one of: kernel, hybrid
+    method: "hybrid"
+    # effective kernel length tau_e (Eq. 37) [s], range [1, 600]
+    kernel_length_s: 36.0
+    # prediction grid rate (input is resampled to it) [Hz], range [0.5, 100]
+    rate_hz: 10.0
+    # probe x from the CG; < 0 = L/2 + 15.24 m [m], range [-1, 1000]
+    probe_x_m: -1.0
+    # ship speed V for the kernel (unless follow_ship_velocity) [m/s], range [0, 30]
+    speed_m_s: 10.28888888888889
+    # take V from /ship/velocity twist.linear.x and rebuild the kernel when it moves by more than speed_rebuild_threshold_m_s
+    follow_ship_velocity: false
+    # speed change that triggers a kernel rebuild [m/s], range [0.01, 10]
+    speed_rebuild_threshold_m_s: 0.5
+    # wave heading beta: 0 head seas, 90 beam seas (following seas > 90 are refused at speed) [deg], range [0, 180]
+    heading_deg: 0.0
+    # built-in ship (when rao_csv is empty), one of: forrestal
+    ship: "forrestal"
+    # RAO table CSV path (empty = the built-in ship)
+    rao_csv: ""
+    # reject |eta| above this [m], range [0.1, 100]
+    eta_limit_m: 15.0
+    # reject jumps faster than this against the last good sample (spikes) [m/s], range [0.1, 1000]
+    rate_limit_m_s: 10.0
+    # longer input gaps restart the buffer (refilling); shorter ones are bridged [s], range [0.05, 60]
+    max_gap_s: 1.0
+    # online skill window (sample time) [s], range [10, 86400]
+    skill_window_s: 300.0
+    # publish predicted_pitch_trajectory
+    publish_trajectory: true
+    # frame_id of the outputs (read-only: fixed at start-up)
+    frame_id: "base_link"
+    # history depth of the best-effort /wave_height subscription, range [1, 10000] (read-only: fixed at start-up)
+    input_queue_depth: 50
+    # period of /diagnostics (wall clock) [s], range [0.1, 60] (read-only: fixed at start-up)
+    diagnostics_period_s: 1.0

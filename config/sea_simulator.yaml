@@ -1,2 +1,56 @@
+# sea_simulator: every parameter with its default (SI; heading in degrees, the paper's beta).
+# ros2 run ship_motion_predictor sea_simulator --ros-args --params-file config/sea_simulator.yaml
 sea_simulator:
-  ros__parameters: {}
+  ros__parameters:
+    # built-in ship (used when rao_csv is empty), one of: forrestal (read-only: fixed at start-up)
+    ship: "forrestal"
+    # RAO table CSV path (empty = the built-in ship) (read-only: fixed at start-up)
+    rao_csv: ""
+    # forward speed V [m/s], range [0, 30] (read-only: fixed at start-up)
+    speed_m_s: 10.28888888888889
+    # mean wave heading beta: 0 head seas, 90 beam seas (following seas > 90 are refused at speed) [deg], range [0, 180] (read-only: fixed at start-up)
+    heading_deg: 0.0
+    # sea state 5 or 6 (Hs, Tp from the table); 0 = use hs_m and tp_s, range [0, 6] (read-only: fixed at start-up)
+    sea_state: 6
+    # significant wave height (sea_state 0) [m], range [0.01, 30] (read-only: fixed at start-up)
+    hs_m: 5.0
+    # peak period (sea_state 0) [s], range [1, 40] (read-only: fixed at start-up)
+    tp_s: 12.4
+    # wave spectrum, one of: bretschneider, jonswap (read-only: fixed at start-up)
+    spectrum: "bretschneider"
+    # JONSWAP peak enhancement, range [1, 10] (read-only: fixed at start-up)
+    gamma: 3.3
+    # cos^2s spreading exponent (0 = long-crested), range [0, 100] (read-only: fixed at start-up)
+    spreading_s: 0.0
+    # probe / sensor mount x from the CG; < 0 = L/2 + 15.24 m (Kaplan: 50 ft ahead of the FP) [m], range [-1, 1000] (read-only: fixed at start-up)
+    probe_x_m: -1.0
+    # wave-sensor mount above the calm waterline [m], range [0.1, 200] (read-only: fixed at start-up)
+    mount_height_m: 20.0
+    # white noise std on the probe elevation and on the raw range [m], range [0, 10] (read-only: fixed at start-up)
+    noise_m: 0.0
+    # random seed of the sea, range [0, 2.14748e+09] (read-only: fixed at start-up)
+    seed: 1
+    # regular wave components, range [1, 20000] (read-only: fixed at start-up)
+    n_components: 400
+    # sample rate of every sensor topic (trial time) [Hz], range [0.1, 1000] (read-only: fixed at start-up)
+    rate_hz: 10.0
+    # trial length; 0 = run until stopped [s], range [0, 1e+08] (read-only: fixed at start-up)
+    duration_s: 0.0
+    # trial seconds per wall second (1 = real time), range [0.01, 1000] (read-only: fixed at start-up)
+    time_scale: 1.0
+    # publish trial time on /clock (for use_sim_time:=true) (read-only: fixed at start-up)
+    publish_clock: true
+    # stamp of trial time 0, s since the Unix epoch; 0 = the wall clock at start, rounded down to a whole second [s], range [0, 1e+10] (read-only: fixed at start-up)
+    start_stamp_s: 1767225600.0
+    # also publish /wave_height (probe elevation incl. noise_m) for chains without the wave_sensor driver (read-only: fixed at start-up)
+    publish_wave_height: false
+    # publish the /sim/... truth topics (read-only: fixed at start-up)
+    publish_truth: true
+    # history depth of the best-effort sensor publishers, range [1, 10000] (read-only: fixed at start-up)
+    sensor_qos_depth: 5
+    # hold the start until the first sensor topic has this many subscriptions, range [0, 100] (read-only: fixed at start-up)
+    wait_for_subscribers: 0
+    # give up waiting for subscribers after this long (then start anyway) [s], range [0, 3600] (read-only: fixed at start-up)
+    wait_timeout_s: 10.0
+    # after the end of a finite trial, keep the node alive this long so reliable subscribers receive everything [s], range [0, 60] (read-only: fixed at start-up)
+    linger_s: 1.0

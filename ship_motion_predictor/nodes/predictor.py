@@ -373,6 +373,8 @@ class PredictorNode(Node):
         self.diag = Diagnostics(self, hardware_id="ship_motion_predictor")
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.p["diagnostics_period_s"], self._diagnostics, clock=self.steady)
+        # a rebuilt engine goes in with the next sample, or here when no input is flowing
+        self.create_timer(0.1, self._install_if_idle, clock=self.steady)
         # per-period statistics
         self.published = 0
         self.withheld = 0
@@ -449,19 +451,23 @@ class PredictorNode(Node):
             f"now {engine.method}, T {settings['horizon_s']:g} s, V {settings['speed']:.3f} "
             f"m/s, beta {settings['heading_deg']:g} deg (rebuilt in {seconds:.2f} s)")
 
+    def _install_if_idle(self) -> None:
+        if self._pending is not None:
+            self._install_pending()
+
     # ----------------------------------------------------------- data path
     def _on_wave(self, msg: PointStamped) -> None:
         t0 = time.perf_counter()
         t = stamp_s(msg.header.stamp)
         v = msg.point.z
+        if self._pending is not None:
+            self._install_pending()
         with self._hist_lock:
             self._hist.append((self._hist_index, t, v))
             self._hist_index += 1
             if len(self._hist) > 1 and math.isfinite(t):
                 while self._hist[0][1] < t - self._hist_keep_s or len(self._hist) > 200_000:
                     self._hist.popleft()
-        if self._pending is not None:
-            self._install_pending()
         for pred in self.engine.push(t, v):
             self._publish(pred)
         dt = time.perf_counter() - t0

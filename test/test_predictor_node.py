@@ -1,0 +1,334 @@
+"""predictor node over real DDS: bad input, parameters, live horizon change, signals.
+
+The node runs as its own process through the installed executable; this test process talks to
+it with a small rclpy node (publisher of /wave_height, subscribers of the outputs and
+/diagnostics, the SetParameters service).  Every published prediction is checked against the
+streaming engine run offline on exactly the samples the test sent.
+"""
+
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ship_motion_predictor.evaluation import stream_predictions  # noqa: E402
+from ship_motion_predictor.kernel import pitch_kernel  # noqa: E402
+from ship_motion_predictor.simulator import SeaTrial, TrialConfig  # noqa: E402
+from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
+from ship_motion_predictor.transfer_function import forrestal  # noqa: E402
+from ship_motion_predictor.units import knots_to_m_s  # noqa: E402
+
+T0 = 1_767_225_600.0
+DT = 0.1
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class RosProbe:
+    """The test's own rclpy node, spun in a background thread."""
+
+    def __init__(self, name="probe"):
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 -- shutting down
+                return
+
+    def collect(self, msg_type, topic, qos=RELIABLE, transform=None):
+        """List that fills with (wall time, message or transform(message))."""
+        out = []
+
+        def cb(msg):
+            out.append((time.monotonic(), transform(msg) if transform else msg))
+
+        self.node.create_subscription(msg_type, topic, cb, qos)
+        return out
+
+    def diagnostics(self, prefix):
+        """List of (wall, level, message, {key: value}) of statuses whose name starts so."""
+        out = []
+
+        def cb(msg):
+            for st in msg.status:
+                if st.name.startswith(prefix):
+                    out.append((time.monotonic(), st.level[0] if isinstance(st.level, bytes)
+                                else st.level, st.message,
+                                {kv.key: kv.value for kv in st.values}))
+
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", cb, RELIABLE)
+        return out
+
+    def set_parameters(self, node_name, **values):
+        """SetParameters on ``node_name``: list of (successful, reason), one per value."""
+        cli = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        assert cli.wait_for_service(timeout_sec=10.0), "set_parameters service not found"
+        req = SetParameters.Request()
+        for name, v in values.items():
+            pv = ParameterValue()
+            if isinstance(v, bool):
+                pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
+            elif isinstance(v, float):
+                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+            elif isinstance(v, int):
+                pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
+            else:
+                pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+            req.parameters.append(ParameterMsg(name=name, value=pv))
+        fut = cli.call_async(req)
+        wait_until(fut.done, 10.0, "set_parameters reply")
+        self.node.destroy_client(cli)
+        return [(r.successful, r.reason) for r in fut.result().results]
+
+    def get_parameter(self, node_name, name):
+        cli = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
+        assert cli.wait_for_service(timeout_sec=10.0)
+        fut = cli.call_async(GetParameters.Request(names=[name]))
+        wait_until(fut.done, 10.0, "get_parameters reply")
+        self.node.destroy_client(cli)
+        v = fut.result().values[0]
+        return {ParameterType.PARAMETER_DOUBLE: v.double_value,
+                ParameterType.PARAMETER_STRING: v.string_value,
+                ParameterType.PARAMETER_BOOL: v.bool_value,
+                ParameterType.PARAMETER_INTEGER: v.integer_value}.get(v.type)
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.thread.join(timeout=2.0)
+
+
+def wait_until(pred, timeout, what):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if pred():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def point(t_s, z):
+    msg = PointStamped()
+    us = int(round(t_s * 1e6))
+    msg.header.stamp.sec, rest = divmod(us, 1_000_000)
+    msg.header.stamp.nanosec = rest * 1000
+    msg.header.frame_id = "wave_probe"
+    msg.point.z = float(z)
+    return msg
+
+
+def stamp_of(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def pitch_of(msg):
+    q = msg.pose.pose.orientation
+    return math.asin(2.0 * (q.w * q.y - q.z * q.x))
+
+
+def offline(samples, method="hybrid", horizon_s=6.0):
+    """The engine run offline on (stamp, eta) samples with the node's default settings."""
+    tf = forrestal()
+    kernel = pitch_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
+    t, eta = np.array(samples, float).T
+    stamps, traj, stds, valid, _ = stream_predictions(
+        t, eta, kernel, StreamingConfig(method=method, horizon_s=horizon_s))
+    return stamps, traj, stds, valid
+
+
+def sea(seconds, seed=3):
+    trial = SeaTrial(TrialConfig(seed=seed))
+    t = np.arange(int(round(seconds / DT))) * DT
+    return t, trial.sample(t)["eta_probe"]
+
+
+@pytest.fixture
+def probe(ros_env):
+    p = RosProbe()
+    yield p
+    p.close()
+
+
+def wait_for_node(probe, pub, diags, proc):
+    wait_until(lambda: pub.get_subscription_count() >= 1, 20.0, "predictor subscription")
+    wait_until(lambda: diags or proc.poll() is not None, 20.0, "predictor diagnostics")
+    assert proc.poll() is None, "predictor died at start-up"
+
+
+def test_bad_input_withheld_flagged_recovered(start_node, probe):
+    node = start_node("predictor")
+    pub = probe.node.create_publisher(PointStamped, "/wave_height", RELIABLE)
+    poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch")
+    trajs = probe.collect(JointTrajectory, "/predicted_pitch_trajectory")
+    diags = probe.diagnostics("predictor")
+    wait_for_node(probe, pub, diags, node.proc)
+
+    t, eta = sea(105.0)
+    sent = []  # (stamp, eta) exactly as published
+    for i in range(t.size):
+        ts, v = T0 + t[i], eta[i]
+        if 470 <= i < 570:
+            continue  # a 10 s gap
+        if i == 450:
+            v = math.nan
+        elif i == 452:
+            v = eta[i] + 8.0  # spike: 80 m/s against the last good sample
+        elif i == 454:
+            ts = T0 + t[440]  # stamp going backwards
+        elif i == 461:
+            v = math.inf
+        elif i == 463:
+            v = 40.0  # beyond eta_limit_m
+        sent.append((ts, v))
+    for k, (ts, v) in enumerate(sent):
+        pub.publish(point(ts, v))
+        time.sleep(0.01)  # 100 Hz: ten times real time
+    wait_until(lambda: diags and int(diags[-1][3]["received"]) >= len(sent), 10.0,
+               "the predictor to count every sample")
+    time.sleep(1.5)
+    assert node.proc.poll() is None, "predictor died:\n" + node.output()
+    last = diags[-1][3]
+    assert int(last["received"]) == len(sent), "samples lost between the test and the node"
+    for key in ("nan", "inf", "spike_rate", "backwards", "out_of_range", "long_gaps"):
+        assert int(last[key]) >= 1, (key, last)
+    assert last["validity"] == "valid"
+    assert "callback failed" not in node.output()
+
+    # the node flagged the refill after the gap in its diagnostics, and then recovered
+    levels = [(d[3]["validity"], d[1]) for d in diags]
+    first_valid = next(i for i, (v, _) in enumerate(levels) if v == "valid")
+    refill = [i for i, (v, lvl) in enumerate(levels) if v == "refilling" and i > first_valid]
+    assert refill, levels
+    assert all(levels[i][1] == 1 for i in refill)  # WARN
+    assert ("valid", 0) in levels[refill[-1]:]
+
+    # same numbers as the engine offline on the very same samples
+    stamps, traj, stds, valid = offline(sent)
+    h = int(round(6.0 / DT))
+    expected = {round(s + 6.0, 4): (traj[i, h], stds[i, h])
+                for i, s in enumerate(stamps) if valid[i]}
+    got = {round(stamp_of(m), 4): (pitch_of(m), math.sqrt(m.pose.covariance[28]))
+           for _, m in poses}
+    assert set(got) == set(expected)
+    for key, (value, std) in got.items():
+        assert value == pytest.approx(expected[key][0], abs=1e-9)
+        assert std == pytest.approx(expected[key][1], rel=1e-9)
+        assert std > 0
+    # nothing for data instants while refilling after the gap (tau_e = 36 s of new data)
+    data_instants = np.array(sorted(got)) - 6.0
+    gap_end = T0 + t[570]
+    assert not np.any((data_instants >= gap_end - 1e-6) & (data_instants < gap_end + 35.9))
+    assert np.any(data_instants > gap_end + 36.0) and np.any(data_instants < gap_end - 10.0)
+    # the trajectory carries the same numbers: positions[0] and effort[0] per point
+    last_traj = trajs[-1][1]
+    i = int(np.argmin(np.abs(stamps - stamp_of(last_traj))))
+    assert [p.positions[0] for p in last_traj.points] == pytest.approx(traj[i], abs=1e-12)
+    assert [p.effort[0] for p in last_traj.points] == pytest.approx(stds[i], rel=1e-9)
+    assert last_traj.joint_names == ["pitch"]
+    tfs = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in last_traj.points]
+    assert tfs == pytest.approx(np.arange(121) * DT)
+    assert node.stop(signal.SIGINT) == 0
+
+
+def test_parameters_rejected_with_reason_and_live_horizon_change(start_node, probe):
+    node = start_node("predictor", "--ros-args", "-p", "method:=kernel")
+    pub = probe.node.create_publisher(PointStamped, "/wave_height", RELIABLE)
+    poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch",
+                          transform=lambda m: (stamp_of(m), pitch_of(m)))
+    trajs = probe.collect(JointTrajectory, "/predicted_pitch_trajectory",
+                          transform=lambda m: stamp_of(m))
+    diags = probe.diagnostics("predictor")
+    wait_for_node(probe, pub, diags, node.proc)
+
+    bad = {
+        "horizon_s": (100.0, "range"),
+        "max_horizon_s": (3.0, "horizon_s"),  # below the current horizon (6 s)
+        "method": ("fast", "one of"),
+        "heading_deg": (150.0, "following sea"),
+        "rao_csv": ("/nonexistent/rao.csv", "not a file"),
+        "kernel_length_s": (math.nan, "range"),
+        "frame_id": ("map", "read-only"),
+        "rate_hz": ("ten", "type"),
+    }
+    for name, (value, word) in bad.items():
+        [(ok, reason)] = probe.set_parameters("predictor", **{name: value})
+        assert not ok, name
+        assert word.lower() in reason.lower(), (name, reason)
+    assert probe.get_parameter("predictor", "horizon_s") == 6.0
+
+    t, eta = sea(80.0, seed=5)
+    n_before = 500
+    for i in range(n_before):
+        pub.publish(point(T0 + t[i], eta[i]))
+        time.sleep(0.01)
+    wait_until(lambda: len(poses) > 50, 10.0, "valid predictions")
+    assert poses[-1][1][0] == pytest.approx(T0 + t[n_before - 1] + 6.0, abs=1e-6)
+    [(ok, reason)] = probe.set_parameters("predictor", horizon_s=3.0)
+    assert ok, reason
+    for i in range(n_before, t.size):
+        pub.publish(point(T0 + t[i], eta[i]))
+        time.sleep(0.01)
+    wait_until(lambda: trajs and trajs[-1][1] >= T0 + t[-1] - 1e-6, 10.0, "all predictions")
+    time.sleep(0.5)
+    assert probe.get_parameter("predictor", "horizon_s") == 3.0
+    # the newest predictions are for data instant + 3 s; none were lost during the swap
+    assert poses[-1][1][0] == pytest.approx(T0 + t[-1] + 3.0, abs=1e-6)
+    data = np.array([s for _, s in trajs])
+    gaps = np.nonzero(np.abs(np.diff(data) - DT) > 1e-5)[0]
+    assert gaps.size == 0, ("a data instant was skipped", data[gaps] - T0, data[gaps + 1] - T0,
+                            node.output())
+    offsets = np.array([p[0] for _, p in poses]) - data[:len(poses)]
+    assert set(np.round(offsets, 4)) == {6.0, 3.0}
+    switch = int(np.argmax(np.round(offsets, 4) == 3.0))
+    assert np.all(np.round(offsets[switch:], 4) == 3.0)
+    # the new horizon's numbers are the offline engine's for a 3 s horizon
+    sent = [(T0 + t[i], eta[i]) for i in range(t.size)]
+    stamps, traj, _, valid = offline(sent, method="kernel", horizon_s=3.0)
+    k = int(np.argmin(np.abs(stamps - (T0 + t[-1]))))
+    assert poses[-1][1][1] == pytest.approx(traj[k, 30], abs=1e-9)
+    wait_until(lambda: diags[-1][3]["horizon_s"] == "3", 5.0, "diagnostics horizon 3 s")
+    assert int(diags[-1][3]["reconfigurations"]) == 1
+    # a method change is accepted and applied as well
+    [(ok, reason)] = probe.set_parameters("predictor", method="hybrid")
+    assert ok, reason
+    wait_until(lambda: diags[-1][3]["method"] == "hybrid", 10.0, "method hybrid")
+    assert node.proc.poll() is None
+    assert node.stop(signal.SIGTERM) == 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_exit_code_zero(start_node, probe, sig):
+    node = start_node("predictor")
+    diags = probe.diagnostics("predictor")
+    wait_until(lambda: diags or node.proc.poll() is not None, 20.0, "predictor up")
+    assert node.stop(sig) == 0, node.output()
+
+
+def test_invalid_startup_configuration_exit_2(start_node):
+    node = start_node("predictor", "--ros-args", "-p", "horizon_s:=20.0")
+    node.proc.wait(30)
+    assert node.proc.returncode == 2
+    assert "max_horizon_s" in node.output()
