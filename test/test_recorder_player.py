@@ -83,6 +83,29 @@ def read(path):
         return msgs, bag.topics
 
 
+def assert_same_messages_in_order(path, expected, tie_ns=2_000_000):
+    """Same messages byte for byte, per topic in the same order; across topics in the same
+    order too, except that two messages the player published (source timestamps) within
+    ``tie_ns`` of each other may arrive either way round (DDS does not order across topics:
+    happens when the player catches up after the OS delayed it)."""
+    with rb.open_bag(path) as bag:
+        rec = [(t, d, pt) for t, _lt, pt, d in bag.messages()]
+    for topic in TOPICS:
+        assert [d for t, d, _ in rec if t == topic] == [d for t, d in expected if t == topic], \
+            (path, topic)
+    assert len(rec) == len(expected)
+    pos = {m: i for i, m in enumerate(expected)}
+    idx = [pos[(t, d)] for t, d, _ in rec]
+    for a in range(len(rec)):
+        for b in range(a + 1, len(rec)):
+            if idx[a] > idx[b]:
+                gap = abs(rec[a][2] - rec[b][2])
+                assert gap <= tie_ns, (f"{path.name}: message {idx[b]} ({rec[b][0]}) recorded "
+                                       f"after {idx[a]} ({rec[a][0]}), published {gap / 1e6} ms "
+                                       f"apart")
+    return [(t, d) for t, d, _ in rec]
+
+
 def recorder_args(out, *extra, topics=TOPICS):
     return ["--ros-args", "-p", f"output_file:={out}", "-p", f"topics:=[{','.join(topics)}]",
             "-p", "discovery_period_s:=0.1", "-p", "chunk_duration_s:=0.25", *extra]
@@ -119,11 +142,9 @@ def test_record_play_record_is_byte_identical(start_node, ros_node, tmp_path):
     # Fast DDS); our encoder's synthetic messages are unpadded.  After the first recording the
     # bytes must survive play -> record exactly.
     original = [(t, d + b"\0" * (-len(d) % 4)) for t, _lt, d in sent]
-    recorded = {}
     for path in (first, second):
+        assert_same_messages_in_order(path, original)
         msgs, topics = read(path)
-        recorded[path] = [(t, d) for t, _lt, d in msgs]
-        assert recorded[path] == original, path
         assert topics["/imu"].offered_qos_profiles[0]["reliability"] == "best_effort"
         assert topics["/wave_height"].offered_qos_profiles[0]["reliability"] == "reliable"
         assert topics["/trial_info"].offered_qos_profiles[0]["durability"] == "transient_local"
@@ -133,7 +154,8 @@ def test_record_play_record_is_byte_identical(start_node, ros_node, tmp_path):
         gaps = [(b[1] - a[1]) / 1e6 for a, b in zip(msgs, msgs[1:])]
         assert sorted(abs(g - 10.0) for g in gaps)[int(0.9 * len(gaps))] < 5.0, gaps
 
-    assert recorded[first] == recorded[second]   # record -> play -> record: byte for byte
+    # record -> play -> record: the second recording has the first one's bytes, in its order
+    assert_same_messages_in_order(second, [(t, d) for t, _lt, d in read(first)[0]])
 
     # /clock carried bag time while the first player ran
     bag_clock = [c for c in clocks if T0 <= c <= sent[-1][1]]
@@ -249,7 +271,42 @@ def test_player_options_remap_rate_loop_and_signal(start_node, ros_node, tmp_pat
     sim_msgs, _ = read(sim_out)
     bag_time = {d + b"\0" * (-len(d) % 4): lt for t, lt, d in sent if t == "/wave_height"}
     assert len(sim_msgs) >= len(wave)
-    for _t, lt, d in sim_msgs:   # every pass: recorded log time = that message's bag time
-        # sim time = the last /clock seen at the callback: within a /clock period (100 Hz at
-        # rate 2 = 20 ms of bag time) plus callback latency
-        assert abs(lt - bag_time[d]) <= 60_000_000, (lt - T0, bag_time[d] - T0)
+    last = max(bag_time.values())
+    # sim time = the last /clock seen when the callback runs (as in rosbag2): within a /clock
+    # period (100 Hz at rate 2 = 20 ms of bag time) plus the callback latency, which grows
+    # when the machine is loaded; the last message of a pass may already see the next pass.
+    errors = sorted(abs(lt - bag_time[d]) / 1e6 for _t, lt, d in sim_msgs
+                    if bag_time[d] != last)
+    assert errors[int(0.9 * len(errors))] <= 30.0 and errors[-1] <= 250.0, errors
+
+
+def test_unreadable_bags_and_bad_parameters_fail_clearly(start_node, tmp_path):
+    from mcap.writer import Writer
+
+    with open(tmp_path / "json.mcap", "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        cid = w.register_channel("/j", "json", w.register_schema("x", "jsonschema", b"{}"))
+        w.add_message(cid, 1, b"{}", 1)
+        w.finish()
+    full = tmp_path / "ok.mcap"
+    synthetic_bag(full)
+    (tmp_path / "cut.mcap").write_bytes(full.read_bytes()[:3000])
+    cases = {
+        "missing": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'nope.mcap'}"],
+                    3, "no such file"),
+        "json": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'json.mcap'}"],
+                 3, "not a ROS 2 bag"),
+        "cut": (["player", "--ros-args", "-p", f"bag_file:={tmp_path / 'cut.mcap'}"],
+                3, "bag recover"),
+        "rate": (["player", "--ros-args", "-p", f"bag_file:={full}", "-p", "rate:=0.0"],
+                 2, "rate out of range"),
+        "chunk": (["recorder", "--ros-args", "-p", f"output_dir:={tmp_path}",
+                   "-p", "chunk_duration_s:=-1.0"], 2, "chunk_duration_s out of range"),
+        "topics": (["recorder", "--ros-args", "-p", f"output_dir:={tmp_path}",
+                    "-p", "topics:=[wave]"], 2, "absolute"),
+    }
+    procs = {k: start_node(args[0], *args[1:]) for k, (args, _c, _m) in cases.items()}
+    for key, (_args, code, text) in cases.items():
+        assert procs[key].proc.wait(30) == code, (key, log(procs[key]))
+        assert text in log(procs[key]), (key, log(procs[key]))

@@ -30,6 +30,7 @@ import rclpy
 import rclpy.exceptions
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -169,9 +170,13 @@ class Recorder(Node):
 
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._discover()
-        self.create_timer(p["discovery_period_s"], self._discover)
-        self.create_timer(max(0.005, min(0.25, p["chunk_duration_s"] / 4)), self._flush_timer)
-        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
+        # Steady-clock timers: on use_sim_time a ROS-time timer would not fire before /clock
+        # arrives (no discovery, no chunk flushing) and would follow a paused or fast clock.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p["discovery_period_s"], self._discover, clock=steady)
+        self.create_timer(max(0.005, min(0.25, p["chunk_duration_s"] / 4)), self._flush_timer,
+                          clock=steady)
+        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics, clock=steady)
 
     # ---- parameters
     def _validate(self, p: dict) -> dict:
@@ -245,14 +250,19 @@ class Recorder(Node):
     def _callback(self, topic):
         clock = self.get_clock()
 
+        last = [0]
+
         def cb(data, info):
-            now = clock.now().nanoseconds
             received = info.get("received_timestamp") or 0
             if received and not clock.ros_time_is_active:
-                # receive time = when DDS got it, not when the executor ran this callback
-                # (callbacks can be late and batched, e.g. while a chunk is being written);
-                # keeps the recorded order and intervals faithful.  On sim time: callback time.
-                now -= max(0, time.time_ns() - received)
+                # receive time = when DDS got it (system clock, as the node clock off sim time),
+                # not when the executor ran this callback (callbacks can be late and batched,
+                # e.g. while a chunk is written): keeps order and intervals faithful.  Never
+                # before the previous message of this topic, so per-topic order is kept.
+                now = max(received, last[0])
+                last[0] = now
+            else:
+                now = clock.now().nanoseconds  # sim time: /clock at the callback
             self._received += 1
             if self.failed is not None:
                 self.dropped += 1
