@@ -19,6 +19,25 @@ Sigma the model's forecast-error covariance and R the sample autocovariance of t
 var = w_f' Sigma w_f + w_b' (R - Sigma) w_b + w_tail' R w_tail + r_noise |W|^2 + floor,
 w_b the part of w_f not covered by the forecast (all of it for ``kernel``, so that reduces to
 w_f' R w_f), w_tail the kernel beyond tau_e; floor = (fraction x model pitch std)^2 + std_floor^2.
+
+That analytic variance assumes a long-crested sea (the probe sees the wave that reaches the CG).
+When the ship's measured pitch is available (``push_pitch``: /ship/imu in the node, the bag's
+pitch in evaluation) the engine scores its own earlier predictions as their target instants
+pass and keeps, per horizon, exponentially weighted means (time constant
+``residual_time_constant_s``) of the squared error e^2, of the analytic variance v it had
+stated for those predictions, and of theta^2.  The std then is
+
+  std^2 = v_now + max(E_w[e^2] - E_w[v], 0)      (after ``residual_min_samples`` scores),
+
+i.e. the excess of the observed error over the analytic one is the model-error term; with no
+pitch the analytic part is used alone.  ``online_skill()`` gives sqrt(E_w[e^2] / E_w[theta^2])
+per horizon.  Predictions themselves never depend on the pitch.
+
+Input hygiene: besides the absolute limits (|eta|, |d eta/dt|) a robust, scale-adaptive test
+rejects a sample farther than ``spike_mad_factor`` robust standard deviations (1.4826 MAD of the
+last ``spike_window_s`` of clean grid data) from that window's median (counter ``spike``); a run
+of such rejections longer than ``spike_reset_s`` drops the reference (a genuine change of level
+or sea is then accepted and the reference rebuilt).
 """
 
 from __future__ import annotations
@@ -37,12 +56,14 @@ from .wave_forecast import (KalmanWaveForecaster, WaveForecastConfig, autocovari
 
 METHODS = ("kernel", "hybrid")
 VALID = "valid"
+_NO_SLOT = np.iinfo(np.int64).min  # empty prediction slot (no grid index is ever this)
 REFILLING = "refilling"
 
 COUNTER_NAMES = (
     "received", "accepted", "nan", "inf", "bad_stamp", "out_of_range", "spike_rate",
     "backwards", "repeated", "gaps_bridged", "samples_bridged", "long_gaps", "rate_changes",
     "grid_samples", "predictions", "invalid_predictions", "reconfigurations",
+    "spike", "spike_resets", "pitch_received", "pitch_rejected", "pitch_scored",
 )
 
 
@@ -65,6 +86,15 @@ class StreamingConfig:
     std_floor_rad: float = 1e-5
     stats_interval_s: float = 20.0  #: refresh of the autocovariance used by the std
     wave: WaveForecastConfig = field(default_factory=WaveForecastConfig)
+    spike_mad_factor: float = 8.0  #: robust spike test threshold (0 disables), robust stds
+    spike_window_s: float = 240.0  #: clean history the median/MAD reference is taken over
+    spike_min_s: float = 30.0  #: history needed before the robust test applies
+    spike_refresh_s: float = 5.0  #: refresh interval of the median/MAD reference
+    spike_reset_s: float = 10.0  #: a longer run of robust rejections drops the reference
+    spike_min_scale_m: float = 0.01  #: floor on the robust std (flat records)
+    residual_time_constant_s: float = 600.0  #: EW memory of the online residual statistics
+    residual_min_samples: int = 300  #: scores per horizon before the model-error term is used
+    pitch_max_lag_s: float = 5.0  #: how far pitch may lag the wave input and still score all T
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -73,6 +103,8 @@ class StreamingConfig:
             raise ValueError("grid step and tau_e must be > 0 s, T_max >= 0 s")
         if not 0 <= self.horizon_s <= self.max_horizon_s + 1e-9:
             raise ValueError(f"horizon {self.horizon_s} s outside [0, {self.max_horizon_s}] s")
+        if self.spike_mad_factor < 0 or self.residual_time_constant_s <= 0:
+            raise ValueError("spike_mad_factor must be >= 0, residual_time_constant_s > 0")
 
 
 @dataclass
@@ -203,6 +235,21 @@ class StreamingPredictor:
         self._plan = build_plan(kernel, c, self.forecaster.n_fine)
         self._derived_key = None
         self._stats_version = 0
+        # robust spike reference (kept across long gaps: the sea does not change in a gap)
+        self._spike_every = max(1, int(round(c.spike_refresh_s / self.dt)))
+        self._spike_n = min(self.capacity, max(1, int(round(c.spike_window_s / self.dt))))
+        self._spike_min = min(self._spike_n, max(1, int(round(c.spike_min_s / self.dt))))
+        self._spike_ref: tuple[float, float] | None = None  # (median, robust std), m
+        self._spike_since = 0
+        self._spike_clean = 0  # grid samples since the reference was last dropped
+        self._spike_run_t0: float | None = None
+        # online residuals against the measured pitch (push_pitch)
+        self._h_idx = np.arange(self.n_h)
+        self._n_slots = self.n_h + max(0, int(round(c.pitch_max_lag_s / self.dt)))
+        self._res_decay = math.exp(-self.dt / c.residual_time_constant_s)
+        self._p_last: tuple[float, float] | None = None
+        self._p_next_k: int | None = None
+        self._reset_residuals()
         self._reset_stream()
 
     # ----------------------------------------------------------------- state
@@ -244,10 +291,109 @@ class StreamingPredictor:
         return n
 
     def status(self) -> dict:
+        hi = self._plan.horizon_index
+        n = int(self._res_n[hi])
+        skill = {"horizon_s": float(self._plan.horizons_s[hi]), "samples": n,
+                 "relative_rms_error": (math.sqrt(self._res_e2[hi] / self._res_y2[hi])
+                                        if n and self._res_y2[hi] > 0 else None)}
         return {"validity": self.validity, "method": self.method,
-                "horizon_s": float(self._plan.horizons_s[self._plan.horizon_index]),
+                "horizon_s": float(self._plan.horizons_s[hi]),
                 "input_interval_s": self._interval, "buffered_s": self._filled * self.dt,
-                "wave_model_refits": self.forecaster.refits, "counters": dict(self.counters)}
+                "wave_model_refits": self.forecaster.refits, "counters": dict(self.counters),
+                "online_skill": skill}
+
+    # ------------------------------------------------ online residuals (pitch)
+    def _reset_residuals(self) -> None:
+        n_h = self.n_h
+        n_s = self._n_slots
+        self._slot_k = np.full(n_s, _NO_SLOT, dtype=np.int64)  # grid index held by each slot
+        self._slot_traj = np.zeros((n_s, n_h))  # trajectories of the last n_s predictions
+        self._slot_var = np.zeros((n_s, n_h))  # their analytic variances
+        self._res_w = np.zeros(n_h)  # EW sums per horizon: weight, e^2, stated var, theta^2
+        self._res_e2 = np.zeros(n_h)
+        self._res_v = np.zeros(n_h)
+        self._res_y2 = np.zeros(n_h)
+        self._res_n = np.zeros(n_h, dtype=np.int64)
+        self._model_err = np.zeros(n_h)  # model-error variance term, rad^2
+        self._model_err_on = False
+
+    def push_pitch(self, stamp_s: float, pitch_rad: float) -> int:
+        """Take one measured pitch sample (s, rad, bow-down +); returns the scores it made.
+
+        The pitch is interpolated linearly onto the grid (not across gaps > ``max_gap_s``);
+        each grid instant g it reaches scores the earlier valid predictions made at
+        g - h dt for every horizon h still in memory.  It only affects later stds (the
+        model-error term) and :meth:`online_skill`; predictions never use the pitch.
+        """
+        cnt = self.counters
+        cnt["pitch_received"] += 1
+        t, v = float(stamp_s), float(pitch_rad)
+        prev = self._p_last
+        if not (math.isfinite(t) and math.isfinite(v)) or (prev is not None and t <= prev[0]):
+            cnt["pitch_rejected"] += 1
+            return 0
+        self._p_last = (t, v)
+        dt = self.dt
+        tol = 1e-6 * dt
+        scored = 0
+        if prev is None or t - prev[0] > self.config.max_gap_s:
+            k = int(math.ceil(t / dt - 1e-6))
+            if abs(k * dt - t) <= tol:
+                scored += self._score(k, v)
+                k += 1
+            self._p_next_k = k
+            return scored
+        t0, v0 = prev
+        gap = t - t0
+        while self._p_next_k * dt <= t + tol:
+            tk = self._p_next_k * dt
+            scored += self._score(self._p_next_k, v0 + (v - v0) * ((tk - t0) / gap))
+            self._p_next_k += 1
+        return scored
+
+    def _score(self, k: int, y: float) -> int:
+        """Score the stored predictions whose target is grid instant k against pitch y."""
+        src = k - self._h_idx
+        slots = src % self._n_slots
+        ok = self._slot_k[slots] == src
+        if not ok.any():
+            return 0
+        hh = self._h_idx[ok]
+        ss = slots[ok]
+        e = self._slot_traj[ss, hh] - y
+        d = self._res_decay
+        self._res_w[hh] = self._res_w[hh] * d + 1.0
+        self._res_e2[hh] = self._res_e2[hh] * d + e * e
+        self._res_v[hh] = self._res_v[hh] * d + self._slot_var[ss, hh]
+        self._res_y2[hh] = self._res_y2[hh] * d + y * y
+        self._res_n[hh] += 1
+        ready = self._res_n >= self.config.residual_min_samples
+        if ready.any():
+            w = np.where(ready, self._res_w, 1.0)
+            self._model_err = np.where(ready, np.maximum((self._res_e2 - self._res_v) / w,
+                                                         0.0), 0.0)
+            self._model_err_on = True
+        self.counters["pitch_scored"] += 1
+        return int(hh.size)
+
+    def online_skill(self) -> dict:
+        """Running (EW) scores per horizon from :meth:`push_pitch`; NaN where none yet.
+
+        ``relative_rms_error`` = sqrt(E_w[e^2] / E_w[theta^2]) (Kaplan's measure, online),
+        ``rms_error_rad``, ``stated_std_rad`` (rms of the analytic std of those predictions),
+        ``model_error_std_rad`` (the term added to the std) and ``samples`` (scores made).
+        """
+        n = self._res_n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(n > 0, self._res_w, np.nan)
+            rel = np.sqrt(self._res_e2 / np.where(self._res_y2 > 0, self._res_y2, np.nan))
+            out = {"horizons_s": self._plan.horizons_s.tolist(),
+                   "relative_rms_error": np.where(n > 0, rel, np.nan).tolist(),
+                   "rms_error_rad": np.sqrt(self._res_e2 / w).tolist(),
+                   "stated_std_rad": np.sqrt(self._res_v / w).tolist(),
+                   "model_error_std_rad": np.sqrt(self._model_err).tolist(),
+                   "samples": n.tolist()}
+        return out
 
     # ------------------------------------------------------- reconfiguration
     def reconfigure(self, kernel: Callable | None = None, horizon_s: float | None = None,
@@ -261,6 +407,8 @@ class StreamingPredictor:
         derived = self._derive(plan) if self._acov is not None else None
         switching_on = plan.method == "hybrid" and self._plan.method != "hybrid"
         # swap: one assignment each, the data path reads self._plan / self._derived together
+        if kernel is not None or plan.method != self._plan.method:
+            self._reset_residuals()  # earlier predictions no longer describe this predictor
         self.config = new_cfg
         self._plan, self._derived = plan, derived
         self._derived_key = None if derived is None else (plan.serial, self._derived_version())
@@ -295,6 +443,18 @@ class StreamingPredictor:
             cnt["out_of_range"] += 1
             return []
         c = self.config
+        ref = self._spike_ref
+        if ref is not None:
+            if abs(v - ref[0]) > c.spike_mad_factor * ref[1]:
+                if self._spike_run_t0 is None:
+                    self._spike_run_t0 = t
+                if t - self._spike_run_t0 <= c.spike_reset_s:
+                    cnt["spike"] += 1
+                    return []
+                cnt["spike_resets"] += 1  # a lasting change, not a spike: rebuild reference
+                self._spike_ref = None
+                self._spike_clean = 0
+            self._spike_run_t0 = None
         if self._last_t is None:
             return self._start(t, v)
         gap = t - self._last_t
@@ -349,6 +509,16 @@ class StreamingPredictor:
         end = self._pos + self.capacity + 1
         return self._ring[end - n:end]
 
+    def _refresh_spike_reference(self) -> None:
+        c = self.config
+        if c.spike_mad_factor <= 0:
+            return
+        data = self._history(min(self._spike_n, self._spike_clean))
+        med = float(np.median(data))
+        mad = float(np.median(np.abs(data - med)))
+        self._spike_ref = (med, max(1.4826 * mad, c.spike_min_scale_m))
+        self._spike_since = 0
+
     def _derived_version(self):
         return (self.forecaster.version, self._stats_version)
 
@@ -359,7 +529,7 @@ class StreamingPredictor:
         C = plan.w_fore @ model.gain if model is not None else None
         var = prediction_variance(plan, self._acov, self._noise_var,
                                   model.error_cov if model is not None else None, self.config)
-        return C, np.sqrt(var)
+        return C, np.sqrt(var), var
 
     def _ready(self) -> bool:
         if self._filled < self.n_taps or self._acov is None:
@@ -375,6 +545,11 @@ class StreamingPredictor:
         self._ring[self._pos + self.capacity] = value
         self._filled = min(self._filled + 1, self.capacity)
         plan = self._plan
+        self._spike_clean += 1
+        self._spike_since += 1
+        if (min(self._filled, self._spike_clean) >= self._spike_min
+                and (self._spike_since >= self._spike_every or self._spike_ref is None)):
+            self._refresh_spike_reference()
         if plan.method == "hybrid":
             self.forecaster.step(value, self._history)
         self._since_stats += 1
@@ -387,8 +562,10 @@ class StreamingPredictor:
             self._stats_version += 1
             self._since_stats = 0
         cnt["predictions"] += 1
+        k = int(round(tk / self.dt))
         if not self._ready():
             cnt["invalid_predictions"] += 1
+            self._slot_k[k % self._n_slots] = _NO_SLOT
             nan = np.full(self.n_h, np.nan)
             return Prediction(tk, float(plan.horizons_s[plan.horizon_index]), math.nan,
                               math.nan, plan.horizons_s, nan, nan.copy(), REFILLING, plan.method)
@@ -396,12 +573,18 @@ class StreamingPredictor:
         if key != self._derived_key:
             self._derived = self._derive(plan)
             self._derived_key = key
-        C, std = self._derived
+        C, std, var = self._derived
         window = self._ring[self._pos + self.capacity + 1 - self.n_taps:
                             self._pos + self.capacity + 1]
         traj = plan.w_rev @ window
         if C is not None:
             traj += C @ self.forecaster.x
+        slot = k % self._n_slots  # kept for push_pitch (the last n_slots predictions)
+        self._slot_k[slot] = k
+        self._slot_traj[slot] = traj
+        self._slot_var[slot] = var
+        if self._model_err_on:
+            std = np.sqrt(var + self._model_err)
         hi = plan.horizon_index
         return Prediction(tk, float(plan.horizons_s[hi]), float(traj[hi]), float(std[hi]),
                           plan.horizons_s, traj, std, VALID, plan.method)

@@ -105,3 +105,52 @@ def test_wave_forecast_skill_beats_persistence():
     e, p = np.array(r["relative_rms_error"]), np.array(r["persistence_relative_rms_error"])
     assert np.all(e < p) and e[0] < 0.7
     assert min(r["samples"]) > 3000
+
+
+def test_online_pitch_never_uses_future_pitch(kernel):
+    """Pitch is fed interleaved by stamp, only samples stamped <= the current wave stamp:
+    replacing the pitch after t0 by garbage changes nothing emitted up to t0."""
+    t, eta, pitch = _sea(200.0, seed=5, noise_m=0.05)
+    cfg = StreamingConfig(method="kernel", residual_min_samples=10)
+    t0 = 120.0
+    bad = pitch.copy()
+    bad[t > t0 + 1e-9] = 1.0  # absurd pitch after t0
+    s1, tr1, sd1, v1, e1 = stream_predictions(t, eta, kernel, cfg, t, pitch)
+    s2, tr2, sd2, v2, e2 = stream_predictions(t, eta, kernel, cfg, t, bad)
+    upto = s1 <= t0 + 1e-9
+    np.testing.assert_array_equal(sd1[upto & v1], sd2[upto & v2])
+    assert not np.allclose(sd1[~upto & v1], sd2[~upto & v2])  # later ones did see it
+    np.testing.assert_array_equal(tr1[v1], tr2[v2])  # predictions never depend on pitch
+    assert e1.counters["pitch_received"] == t.size
+
+
+def test_streaming_with_pitch_equals_batch(kernel):
+    t, eta, pitch = _sea(300.0, seed=6, noise_m=0.05)
+    for method in ("kernel", "hybrid"):
+        cfg = StreamingConfig(method=method)
+        s1, tr1, sd1, v1, eng = stream_predictions(t, eta, kernel, cfg, t, pitch)
+        s2, tr2, v2 = batch_predictions(t, eta, kernel, cfg)
+        np.testing.assert_array_equal(v1, v2)
+        assert np.max(np.abs(tr1[v1] - tr2[v2])) < 1e-9
+        assert eng.counters["pitch_scored"] > 2000
+        r1 = evaluate(t, eta, t, pitch, kernel, cfg, horizons_s=[0.0, 6.0])
+        r0 = evaluate(t, eta, t, pitch, kernel, cfg, horizons_s=[0.0, 6.0], online_pitch=False)
+        assert r1["relative_rms_error"] == r0["relative_rms_error"]
+        assert r1["counters"]["pitch_scored"] > 0 and r0["counters"]["pitch_scored"] == 0
+
+
+def test_short_crested_calibration_with_online_pitch():
+    """The analytic std assumes long-crested seas; on s = 2 its coverage is far too low.  Fed
+    the measured pitch, both methods come within 10 points of 68 % / 95 % at every T > 0."""
+    from ship_motion_predictor.simulator import TrialConfig, simulate
+    tr = simulate(TrialConfig(spreading_s=2.0, noise_m=0.05, duration_s=1200.0, seed=7))
+    k = pitch_kernel(tr.sea.tf, tr.config.speed_m_s, 0.0, tr.sea.probe_x_m)
+    hs = [1.0, 3.0, 6.0, 9.0, 12.0]
+    for method in ("kernel", "hybrid"):
+        cfg = StreamingConfig(method=method)
+        args = (tr.t_s, tr["eta_probe"], tr.t_s, tr["pitch"], k, cfg)
+        off = evaluate(*args, horizons_s=hs, online_pitch=False)
+        on = evaluate(*args, horizons_s=hs)
+        c1, c2 = np.array(on["coverage_1sigma"]), np.array(on["coverage_2sigma"])
+        assert np.all(np.abs(c1 - 0.68) <= 0.10) and np.all(np.abs(c2 - 0.95) <= 0.10), (c1, c2)
+        assert np.all(np.array(off["coverage_1sigma"]) < 0.58)  # the problem being fixed

@@ -245,3 +245,144 @@ def test_step_time(kernel, capsys):
         print("\nstep time us (median, p99):",
               {m: (round(a, 1), round(b, 1)) for m, (a, b) in res.items()})
     assert res["kernel"][0] < 200.0 and res["hybrid"][0] < 200.0
+
+
+# ----------------------------------------------------------- robust spike test (real records)
+
+def test_robust_spike_test_rejects_slow_excursions(kernel):
+    """A multi-second excursion of ~20 robust stds, within the absolute and rate limits, is
+    rejected as 'spike' (the Spotter record has such); clean data never triggers it."""
+    t, eta, _ = _sea(200.0, seed=12, hs=0.6, tp=5.0)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    c = eng.counters
+    _push_all(eng, t[:1000], eta[:1000])
+    assert c["spike"] == 0 and eng._spike_ref is not None
+    med, scale = eng._spike_ref
+    assert scale == pytest.approx(np.std(eta[:1000]), rel=0.2)
+    bump = eta.copy()
+    ex = slice(1000, 1008)  # 0.8 s excursion to -3 m: 4 m/s < 10 m/s, |eta| < 15 m
+    bump[ex] = eta[ex] - np.array([0.5, 1.5, 2.5, 3.0, 3.0, 2.5, 1.5, 0.5])
+    z = np.abs(bump[ex] - med) / scale
+    for ti, ei in zip(t[1000:1010], bump[1000:1010]):
+        eng.push(ti, ei)
+    assert c["spike"] == int(np.sum(z > 8.0)) >= 5
+    assert c["spike_rate"] == 0 and c["out_of_range"] == 0
+    assert np.all(np.abs(eng._history(30)) < 1.5)  # nothing of the excursion reached the grid
+    _push_all(eng, t[1010:], bump[1010:])
+    assert c["spike"] == int(np.sum(z > 8.0)) and c["spike_resets"] == 0
+
+
+def test_robust_spike_reference_rebuilt_after_lasting_change(kernel):
+    """A genuine lasting jump (not a spike) is accepted after spike_reset_s."""
+    t, eta, _ = _sea(300.0, seed=13, hs=0.6, tp=5.0)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    _push_all(eng, t[:1000], eta[:1000])
+    step = eta.copy()
+    step[1000:] += 5.0  # lasting offset of > 30 robust stds
+    preds = _push_all(eng, t[1000:], step[1000:])
+    c = eng.counters
+    assert c["spike_resets"] == 1 and 95 <= c["spike"] <= 101  # ~10 s rejected, then accepted
+    assert c["long_gaps"] == 1 and preds[-1].valid
+    assert eng._spike_ref[0] == pytest.approx(5.0, abs=0.3)
+
+
+def test_robust_spike_test_can_be_disabled(kernel):
+    t, eta, _ = _sea(150.0, seed=14, hs=0.6, tp=5.0)
+    bump = eta.copy()
+    bump[1000:1004] -= 2.0
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel", spike_mad_factor=0.0))
+    _push_all(eng, t, bump)
+    assert eng.counters["spike"] == 0
+
+
+# ------------------------------------------------- measured pitch: online residuals and skill
+
+def test_push_pitch_scores_earlier_predictions_exactly(kernel):
+    """With an (effectively) infinite time constant the online scores are plain means of the
+    errors of the predictions made h steps before each pitch sample."""
+    t, eta, pitch = _sea(150.0, seed=15)
+    cfg = StreamingConfig(method="kernel", residual_time_constant_s=1e12)
+    eng = StreamingPredictor(kernel, cfg)
+    preds = []
+    for ti, ei, pi in zip(t, eta, pitch):
+        preds.extend(eng.push(ti, ei))
+        eng.push_pitch(ti, pi)
+    traj = np.array([p.trajectory_rad for p in preds])
+    valid = np.array([p.valid for p in preds])
+    sk = eng.online_skill()
+    for h in (0, 30, 60, 120):
+        made = np.nonzero(valid)[0]
+        made = made[made + h < t.size]
+        e = traj[made, h] - pitch[made + h]
+        assert sk["samples"][h] == made.size
+        assert sk["rms_error_rad"][h] == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-9)
+        assert sk["relative_rms_error"][h] == pytest.approx(
+            np.sqrt(np.mean(e ** 2) / np.mean(pitch[made + h] ** 2)), rel=1e-9)
+    st = eng.status()["online_skill"]
+    assert st["horizon_s"] == pytest.approx(6.0) and st["samples"] == sk["samples"][60]
+    assert eng.counters["pitch_received"] == t.size and eng.counters["pitch_rejected"] == 0
+
+
+def test_push_pitch_hygiene_and_interpolation(kernel):
+    t, eta, pitch = _sea(80.0, seed=16)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel",
+                                                     residual_time_constant_s=1e12))
+    _push_all(eng, t[:700], eta[:700])
+    # pitch lagging the waves by ~3 s (< pitch_max_lag_s): all horizons still scored
+    assert eng.push_pitch(t[670] + 0.05, pitch[670]) == 0  # first sample: between grid points
+    eng.push_pitch(float("nan"), 0.0)
+    eng.push_pitch(t[670], 0.0)  # backwards
+    eng.push_pitch(t[672] + 0.05, float("inf"))
+    assert eng.counters["pitch_rejected"] == 3
+    n = eng.push_pitch(t[672] + 0.05, pitch[672])  # interpolated to grid 671 and 672
+    assert n == 2 * eng.n_h  # every horizon of both grid instants had a valid prediction
+    assert eng.online_skill()["samples"][0] == 2
+    # a pitch sample after a gap > max_gap_s starts afresh (no interpolation across it)
+    assert eng.push_pitch(t[690], pitch[690]) == eng.n_h
+    assert eng.online_skill()["samples"][0] == 3
+
+
+def test_push_pitch_does_not_change_predictions_and_fixes_short_crested_std(kernel):
+    """On a short-crested sea the analytic std (long-crested assumption) is far too small;
+    the measured model-error term brings 1/2-sigma coverage within 10 points of 68/95 %."""
+    from ship_motion_predictor.simulator import TrialConfig, simulate
+    tr = simulate(TrialConfig(spreading_s=2.0, noise_m=0.05, duration_s=900.0, seed=21))
+    k = pitch_kernel(tr.sea.tf, tr.config.speed_m_s, 0.0, tr.sea.probe_x_m)
+    t, eta, pitch = tr.t_s, tr["eta_probe"], tr["pitch"]
+    for method in ("kernel", "hybrid"):
+        a = StreamingPredictor(k, StreamingConfig(method=method))
+        b = StreamingPredictor(k, StreamingConfig(method=method))
+        pa, pb = [], []
+        for ti, ei, pi in zip(t, eta, pitch):
+            pa.extend(a.push(ti, ei))
+            pb.extend(b.push(ti, ei))
+            b.push_pitch(ti, pi)
+        ta = np.array([p.trajectory_rad for p in pa])
+        tb = np.array([p.trajectory_rad for p in pb])
+        ok = np.array([p.valid for p in pa])
+        np.testing.assert_array_equal(ta[ok], tb[ok])  # predictions are untouched
+        for preds, want in ((pa, False), (pb, True)):
+            sd = np.array([p.trajectory_std_rad for p in preds])
+            cov1, cov2 = [], []
+            for h in (10, 30, 60, 90, 120):
+                idx = np.nonzero(ok)[0]
+                idx = idx[(idx >= 600) & (idx + h < t.size)]  # after 60 s of scores
+                z = np.abs(ta[idx, h] - pitch[idx + h]) / sd[idx, h]
+                cov1.append(np.mean(z <= 1))
+                cov2.append(np.mean(z <= 2))
+            good = np.all(np.abs(np.array(cov1) - 0.68) <= 0.10) and np.all(
+                np.abs(np.array(cov2) - 0.95) <= 0.10)
+            assert good == want, (method, want, cov1, cov2)
+
+
+def test_reconfigure_resets_online_residuals(kernel):
+    t, eta, pitch = _sea(80.0, seed=17)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="kernel"))
+    for ti, ei, pi in zip(t[:600], eta[:600], pitch[:600]):
+        eng.push(ti, ei)
+        eng.push_pitch(ti, pi)
+    assert eng.online_skill()["samples"][0] > 0
+    eng.reconfigure(horizon_s=3.0)  # same predictor: scores kept
+    assert eng.online_skill()["samples"][0] > 0
+    eng.reconfigure(method="hybrid")
+    assert eng.online_skill()["samples"][0] == 0
