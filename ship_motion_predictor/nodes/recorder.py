@@ -157,6 +157,7 @@ class Recorder(Node):
         self._subs = {}
         self._skipped: dict[str, str] = {}
         self._received = 0
+        self._before_clock: list = []  # (topic, bytes, source time) held until sim time starts
         self.bag = rb.RotatingBagWriter(
             output_dir=p["output_dir"], prefix=p["file_prefix"], output_file=p["output_file"],
             max_file_size=p["max_file_size_bytes"],
@@ -267,7 +268,15 @@ class Recorder(Node):
             if self.failed is not None:
                 self.dropped += 1
                 return
+            if now == 0:
+                # on sim time before the first /clock: hold the message and write it at the
+                # first clock time, so nothing is lost and log times never go back to 0
+                self._before_clock.append((topic, data, info.get("source_timestamp") or 0))
+                return
+            pending, self._before_clock = self._before_clock, []
             try:
+                for t, d, src in pending:
+                    self.bag.write(t, d, now, src or now)
                 self.bag.write(topic, data, now, info.get("source_timestamp") or now)
             except rb.BagWriteError as exc:
                 self._write_failed(exc)
@@ -332,6 +341,9 @@ class Recorder(Node):
     def finish(self) -> int:
         if self.failed is None:
             try:
+                for topic, data, src in self._before_clock:  # /clock never came: stamp 0
+                    self.bag.write(topic, data, 0, src)
+                self._before_clock = []
                 self.bag.close()
             except rb.BagWriteError as exc:
                 self._write_failed(exc)
