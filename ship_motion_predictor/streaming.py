@@ -514,6 +514,7 @@ class StreamingPredictor:
         if c.spike_mad_factor <= 0:
             return
         data = self._history(min(self._spike_n, self._spike_clean))
+        data = data[::max(1, data.size // 600)]  # <= ~1200 values: the median/MAD stay robust
         med = float(np.median(data))
         mad = float(np.median(np.abs(data - med)))
         self._spike_ref = (med, max(1.4826 * mad, c.spike_min_scale_m))

@@ -5,7 +5,9 @@ feeding the kernel a Kalman forecast of the wave for a few seconds ahead.  Here:
 
 * model: AR(p) on a coarse step Delta = d * dt (default d = 5, i.e. 2 Hz on the 10 Hz grid,
   p = 32, so the model spans 16 s, two encounter periods), fitted by Burg's method to the last
-  ``fit_window_s`` of the uniform record and refitted every ``refit_interval_s``.  A 10 Hz AR of
+  ``fit_window_s`` of the uniform record and refitted every ``refit_interval_s``; the fit pools
+  the d phases of the decimated record (multi-segment Burg, :func:`burg_segments`), so it uses
+  every grid sample and does not depend on the phase of the newest sample.  A 10 Hz AR of
   the same order spans only 3 s and forecasts the kernel's band much worse (measured on a
   SS6 20 kn head sea: hybrid pitch error at T = 9 s 0.56 with AR(40) at 10 Hz against 0.29 with
   AR(40) at 2 Hz; see the module tests and the final report);
@@ -56,22 +58,39 @@ class WaveForecastConfig:
 
 def burg(x, order: int) -> tuple[np.ndarray, float]:
     """Burg AR fit: returns ``(a, q)`` with x_t = sum_i a[i-1] x_{t-i} + e_t, Var(e) = q (m^2)."""
-    x = np.asarray(x, dtype=float)
-    if x.size <= order:
+    return burg_segments([x], order)
+
+
+def burg_segments(segments, order: int) -> tuple[np.ndarray, float]:
+    """Burg AR fit pooled over several records of one process (multi-segment Burg).
+
+    Each reflection coefficient minimises the forward + backward error energy summed over
+    all segments.  Used on the d phases of a decimated record (x[o::d], o = 0..d-1), so the
+    fit uses every grid sample and does not depend on which phase the newest sample is in
+    (with an up-sampled input, e.g. a 2.5 Hz sensor on a 10 Hz grid, the phases differ:
+    some are raw samples, others interpolated ones).
+    """
+    segs = [np.asarray(x, dtype=float) for x in segments]
+    segs = [x for x in segs if x.size > order]
+    if not segs:
         raise ValueError(f"Burg fit of order {order} needs more than {order} samples")
-    f = x.copy()
-    b = x.copy()
+    fs = [x.copy() for x in segs]
+    bs = [x.copy() for x in segs]
     a = np.zeros(0)  # prediction-error filter 1 + sum c_i z^-i
-    e = float(np.dot(x, x) / x.size)
+    e = float(sum(np.dot(x, x) for x in segs) / sum(x.size for x in segs))
     for m in range(order):
-        ff = f[m + 1:]
-        bb = b[m:-1]
-        den = np.dot(ff, ff) + np.dot(bb, bb)
-        k = -2.0 * np.dot(ff, bb) / den if den > 0 else 0.0
+        num = den = 0.0
+        for f, b in zip(fs, bs):
+            ff, bb = f[m + 1:], b[m:-1]
+            num += np.dot(ff, bb)
+            den += np.dot(ff, ff) + np.dot(bb, bb)
+        k = -2.0 * num / den if den > 0 else 0.0
         a = np.concatenate([a + k * a[::-1], [k]])
-        f_new = ff + k * bb
-        b[m + 1:] = bb + k * ff
-        f[m + 1:] = f_new
+        for f, b in zip(fs, bs):
+            ff, bb = f[m + 1:], b[m:-1]
+            f_new = ff + k * bb
+            b[m + 1:] = bb + k * ff
+            f[m + 1:] = f_new
         e *= 1.0 - k * k
     return -a, max(e, 0.0)
 
@@ -241,8 +260,8 @@ class KalmanWaveForecaster:
         c = self.config
         d = c.decimation
         data = np.asarray(history(self.fit_samples), dtype=float)
-        coarse = data[::-1][::d][::-1]
-        a, q = burg(coarse, c.order)
+        rev = data[::-1]
+        a, q = burg_segments([rev[o::d][::-1] for o in range(d)], c.order)
         if c.measurement_noise_m is None:
             r = noise_floor_variance(data, self.dt, c.noise_band_hz)
         else:

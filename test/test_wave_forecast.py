@@ -5,6 +5,7 @@ import pytest
 
 from ship_motion_predictor.wave_forecast import (KalmanWaveForecaster, WaveForecastConfig,
                                                  autocovariance, build_state_space, burg,
+                                                 burg_segments,
                                                  noise_floor_variance)
 
 
@@ -102,3 +103,49 @@ def test_reset_forgets_model_and_refits():
     assert not fc.ready
     with pytest.raises(RuntimeError):
         fc.forecast()
+
+
+def test_burg_segments_pools_and_reduces_to_burg():
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(500)
+    a1, q1 = burg(x, 4)
+    a2, q2 = burg_segments([x], 4)
+    np.testing.assert_array_equal(a1, a2)
+    assert q1 == q2
+    a_true = np.array([1.6, -0.8])
+    segs = []
+    for s in range(4):  # four short records of one AR(2) process
+        e = rng.standard_normal(3000)
+        y = np.zeros_like(e)
+        for t in range(2, y.size):
+            y[t] = a_true @ y[t - 2:t][::-1] + e[t]
+        segs.append(y)
+    a, q = burg_segments(segs, 2)
+    np.testing.assert_allclose(a, a_true, atol=0.02)
+    assert q == pytest.approx(1.0, rel=0.05)
+
+
+def test_upsampled_input_forecast_does_not_depend_on_phase():
+    """A 2.5 Hz record interpolated onto a 0.2 s grid (decimation 2): half the grid samples
+    are interpolated.  The pooled fit makes the forecast equally good whichever phase the
+    refits fall on (a single-phase fit on the interpolated samples was about twice worse)."""
+    rng = np.random.default_rng(4)
+    w = np.sort(rng.uniform(0.8, 2.5, 200))
+    a = np.sqrt(2 * 1e-3 / w ** 4)
+    ph = rng.uniform(0, 2 * np.pi, w.size)
+    t_raw = np.arange(0, 1200, 0.4)
+    raw = np.cos(np.outer(t_raw, w) + ph) @ a + 0.005 * rng.standard_normal(t_raw.size)
+    fine = np.interp(np.arange(0, 1199.6, 0.2), t_raw, raw)
+    errs = []
+    for offset in (0, 1):  # the record starts on a raw or on an interpolated sample
+        x = fine[offset:]
+        fc = KalmanWaveForecaster(0.2, WaveForecastConfig(order=32, decimation=2, horizon_s=2))
+        e, p = [], []
+        for k in range(x.size - 5):
+            fc.step(x[k], lambda n, k=k: x[max(0, k - n + 1):k + 1])
+            if fc.ready and k > 1500 and (k + offset) % 2 == 0:  # origins on raw samples
+                e.append(fc.forecast()[0][4] - x[k + 5])
+                p.append(x[k] - x[k + 5])
+        errs.append(np.sqrt(np.mean(np.square(e))) / np.std(x))
+        assert errs[-1] < 0.5 * np.sqrt(np.mean(np.square(p))) / np.std(x)
+    assert max(errs) / min(errs) < 1.2

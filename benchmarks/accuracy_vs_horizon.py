@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""Issue 3 section 3.1: pitch prediction accuracy against horizon, four predictors.
+
+Per condition, one long trial (2 x 20 min by default) is simulated; every predictor is scored
+on the same prediction instants, those in the second half (sigma_eps / sigma_theta, T = 0..12 s):
+
+* ``kernel``  -- the streaming engine, Kaplan's truncated kernel (Eq. 39);
+* ``hybrid``  -- the streaming engine, kernel + Kalman/AR wave forecast (online, adaptive);
+* ``AR pitch`` -- motion only: Burg AR(32) on the pitch decimated to 2 Hz (16 s span), fitted
+  once on the first half and iterated forward (what a user without a wave probe would pick);
+* ``bound``   -- the linear-optimal bound: least-squares FIR from the past tau_e = 36 s of
+  probe samples to theta(t + T), fitted per horizon on the first half, scored on the second.
+
+Then each method's ratio to the bound at T = 3, 6, 9 s in every condition, and the issue-3
+targets on the default 20-minute trial (``evaluation.evaluate``, as ``ship-motion-predictor
+evaluate`` scores it): hybrid at 9 s <= kernel at 6 s; hybrid <= kernel + 0.02 at every T.
+
+    python benchmarks/accuracy_vs_horizon.py [--quick] [--json] [--seed N]
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
+
+from ship_motion_predictor.evaluation import evaluate  # noqa: E402
+from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
+
+HORIZONS = [float(h) for h in range(13)]
+RATIO_AT = [3.0, 6.0, 9.0]
+METHODS = ("kernel", "hybrid", "AR pitch", "bound")
+
+
+def run_condition(c, duration, seed):
+    trial, kernel = common.simulate_condition(c, duration, seed)
+    dt = 1.0 / trial.config.rate_hz
+    t, pitch = trial.t_s, trial["pitch"]
+    split = t.size // 2
+    t_split = t[split]
+    res = {}
+    for method in ("kernel", "hybrid"):
+        stamps, traj, _, valid, _ = common.run_engine(trial, kernel, method, online_pitch=False)
+        res[method] = common.relative_errors(stamps, traj, valid, t, pitch, HORIZONS, dt,
+                                             t_split)["relative_rms_error"]
+    res["AR pitch"] = common.ar_pitch_forecast(pitch, dt, HORIZONS, split=split)
+    res["bound"] = common.fir_bound(trial["eta_probe"], pitch, dt, HORIZONS, split=split)
+    return res
+
+
+def main(argv=None):
+    args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    duration = 600.0 if args.quick else 2400.0
+    conditions = common.CONDITIONS[:3] if args.quick else common.CONDITIONS
+    out = {"benchmark": "accuracy_vs_horizon", "duration_s": duration, "seed": args.seed,
+           "horizons_s": HORIZONS, "conditions": []}
+    print(f"Relative rms error sigma_eps/sigma_theta against horizon; {duration / 60:g}-min "
+          f"trials, seed {args.seed}, scored on the second half (bound and AR fitted on the "
+          f"first half)\n")
+    ratio_rows = []
+    for c in conditions:
+        res = run_condition(c, duration, args.seed)
+        out["conditions"].append({"name": c["name"], "condition": c, "relative_rms_error": res})
+        print(f"**{c['name']}** ({common.describe(c)})\n")
+        head = ["method"] + [f"{h:g}" for h in HORIZONS]
+        print(common.md_table(head, [[m] + [common.fmt(x) for x in res[m]] for m in METHODS]))
+        print()
+        row = [c["name"]]
+        for m in ("kernel", "hybrid", "AR pitch"):
+            for T in RATIO_AT:
+                i = HORIZONS.index(T)
+                row.append(common.fmt(res[m][i] / res["bound"][i], ".2f"))
+        row += [common.fmt(res["bound"][HORIZONS.index(T)]) for T in RATIO_AT]
+        ratio_rows.append(row)
+    print("Ratio to the linear-optimal bound (1.00 = optimal; project goal for hybrid <= 1.25)\n")
+    head = ["condition"] + [f"{m} {T:g} s" for m in ("kernel", "hybrid", "AR pitch")
+                            for T in RATIO_AT] + [f"bound {T:g} s" for T in RATIO_AT]
+    print(common.md_table(head, ratio_rows))
+
+    # issue-3 targets on the default trial, as `ship-motion-predictor evaluate` scores it
+    d = common.CONDITIONS[0]
+    dur = 600.0 if args.quick else 1200.0
+    trial, kernel = common.simulate_condition(d, dur, args.seed)
+    r = {m: evaluate(trial.t_s, trial["eta_probe"], trial.t_s, trial["pitch"], kernel,
+                     StreamingConfig(method=m), horizons_s=HORIZONS,
+                     online_pitch=False)["relative_rms_error"] for m in ("kernel", "hybrid")}
+    ek, eh = np.array(r["kernel"]), np.array(r["hybrid"])
+    t1 = bool(eh[9] <= ek[6])
+    worst = float(np.max(eh - ek))
+    t2 = bool(worst <= 0.02)
+    print(f"\nTargets on the default trial ({common.describe(d)}, {dur / 60:g} min, seed "
+          f"{args.seed}):\n")
+    print(common.md_table(["T (s)"] + [f"{h:g}" for h in HORIZONS],
+                          [["kernel"] + [common.fmt(x) for x in ek],
+                           ["hybrid"] + [common.fmt(x) for x in eh]]))
+    print(f"\n- hybrid at 9 s = {eh[9]:.3f} vs kernel at 6 s = {ek[6]:.3f}: "
+          f"{'met' if t1 else 'NOT met'}")
+    print(f"- max over T of (hybrid - kernel) = {worst:+.3f} (limit +0.02): "
+          f"{'met' if t2 else 'NOT met'}")
+    out["targets"] = {"kernel": r["kernel"], "hybrid": r["hybrid"],
+                      "hybrid_9s_le_kernel_6s": t1, "max_hybrid_minus_kernel": worst,
+                      "hybrid_within_0.02": t2}
+    common.emit_json(args, out)
+
+
+if __name__ == "__main__":
+    main()

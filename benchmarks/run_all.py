@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Run every benchmark script in order (including other engineers' ones when present).
+
+    python benchmarks/run_all.py [--quick] [--json]
+
+Each script runs in its own interpreter with the same environment; ``--quick`` and ``--json``
+are passed through.  Prints each script's output and its wall time; exit status 1 if any
+script failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ORDER = ["paper_table.py", "accuracy_vs_horizon.py", "calibration.py", "real_water.py",
+         "compute.py", "latency.py", "heave_compensation.py", "recorder_throughput.py"]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    extra = [f for f, on in (("--quick", args.quick), ("--json", args.json)) if on]
+    env = dict(os.environ)
+    root = os.path.dirname(HERE)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    failed, times = [], []
+    for name in ORDER:
+        path = os.path.join(HERE, name)
+        if not os.path.exists(path):
+            print(f"## {name}: not present, skipped\n", flush=True)
+            continue
+        print(f"## {name}\n", flush=True)
+        t0 = time.perf_counter()
+        rc = subprocess.call([sys.executable, path] + extra, cwd=root, env=env)
+        dt = time.perf_counter() - t0
+        times.append((name, dt, rc))
+        print(f"\n({name}: {dt:.1f} s, exit {rc})\n", flush=True)
+        if rc != 0:
+            failed.append(name)
+    print("## summary\n")
+    for name, dt, rc in times:
+        print(f"- {name}: {dt:.1f} s{'' if rc == 0 else f', FAILED (exit {rc})'}")
+    print(f"- total: {sum(d for _, d, _ in times):.1f} s")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
