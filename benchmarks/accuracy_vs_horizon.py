@@ -6,6 +6,8 @@ on the same prediction instants, those in the second half (sigma_eps / sigma_the
 
 * ``kernel``  -- the streaming engine, Kaplan's truncated kernel (Eq. 39);
 * ``hybrid``  -- the streaming engine, kernel + Kalman/AR wave forecast (online, adaptive);
+* ``hybrid+nc`` -- the same with ``forecast_noncausal=True``: the non-causal part K(s < 0)
+  that Eq. (35) drops is applied to the forecast too (an option, off by default);
 * ``AR pitch`` -- motion only: Burg AR(32) on the pitch decimated to 2 Hz (16 s span), fitted
   once on the first half and iterated forward (what a user without a wave probe would pick);
 * ``bound``   -- the linear-optimal bound: least-squares FIR from the past tau_e = 36 s of
@@ -34,7 +36,7 @@ from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
 
 HORIZONS = [float(h) for h in range(13)]
 RATIO_AT = [3.0, 6.0, 9.0]
-METHODS = ("kernel", "hybrid", "AR pitch", "bound")
+METHODS = ("kernel", "hybrid", "hybrid+nc", "AR pitch", "bound")
 
 
 def run_condition(c, duration, seed):
@@ -44,8 +46,10 @@ def run_condition(c, duration, seed):
     split = t.size // 2
     t_split = t[split]
     res = {}
-    for method in ("kernel", "hybrid"):
-        stamps, traj, _, valid, _ = common.run_engine(trial, kernel, method, online_pitch=False)
+    for method in ("kernel", "hybrid", "hybrid+nc"):
+        cfg = StreamingConfig(forecast_noncausal=method.endswith("+nc"))
+        stamps, traj, _, valid, _ = common.run_engine(trial, kernel, method.split("+")[0],
+                                                      online_pitch=False, config=cfg)
         res[method] = common.relative_errors(stamps, traj, valid, t, pitch, HORIZONS, dt,
                                              t_split)["relative_rms_error"]
     res["AR pitch"] = common.ar_pitch_forecast(pitch, dt, HORIZONS, split=split)
@@ -71,14 +75,15 @@ def main(argv=None):
         print(common.md_table(head, [[m] + [common.fmt(x) for x in res[m]] for m in METHODS]))
         print()
         row = [c["name"]]
-        for m in ("kernel", "hybrid", "AR pitch"):
+        for m in ("kernel", "hybrid", "hybrid+nc", "AR pitch"):
             for T in RATIO_AT:
                 i = HORIZONS.index(T)
                 row.append(common.fmt(res[m][i] / res["bound"][i], ".2f"))
         row += [common.fmt(res["bound"][HORIZONS.index(T)]) for T in RATIO_AT]
         ratio_rows.append(row)
     print("Ratio to the linear-optimal bound (1.00 = optimal; project goal for hybrid <= 1.25)\n")
-    head = ["condition"] + [f"{m} {T:g} s" for m in ("kernel", "hybrid", "AR pitch")
+    head = ["condition"] + [f"{m} {T:g} s" for m in ("kernel", "hybrid", "hybrid+nc",
+                                                      "AR pitch")
                             for T in RATIO_AT] + [f"bound {T:g} s" for T in RATIO_AT]
     print(common.md_table(head, ratio_rows))
 

@@ -95,6 +95,9 @@ class StreamingConfig:
     residual_time_constant_s: float = 600.0  #: EW memory of the online residual statistics
     residual_min_samples: int = 300  #: scores per horizon before the model-error term is used
     pitch_max_lag_s: float = 5.0  #: how far pitch may lag the wave input and still score all T
+    #: hybrid: also apply the non-causal part K(-noncausal_span_s < s < 0) (dropped by Eq. 35)
+    #: to the wave forecast, i.e. the issue's sum over all s < T; off = the causal kernel
+    forecast_noncausal: bool = False
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -164,7 +167,8 @@ def build_plan(kernel: Callable, config: StreamingConfig, n_fine: int) -> Plan:
     w_future = kat(h - m)  # s = (h - m) dt, down to -n_nc dt
     mf = np.arange(1, n_fine + 1)[None, :]
     if config.method == "hybrid" and n_fine > 0:
-        w_fore = np.where(mf <= h, kat(np.maximum(h - mf, lo + 1)), 0.0)
+        reach = h + (n_nc if config.forecast_noncausal else 0)
+        w_fore = np.where(mf <= reach, kat(np.maximum(h - mf, lo + 1)), 0.0)
     else:
         w_fore = np.zeros((n_h, max(n_fine, 0)))
     return Plan(config.method, int(round(config.horizon_s / dt)), np.arange(n_h) * dt,

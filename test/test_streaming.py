@@ -109,6 +109,24 @@ def test_hybrid_with_perfect_forecast_is_full_causal_kernel(kernel):
         assert p.trajectory_std_rad[120] < preds[k].trajectory_std_rad[0] * 3
 
 
+def test_hybrid_noncausal_with_perfect_forecast_is_full_kernel(kernel):
+    """forecast_noncausal: the perfect-forecast hybrid also applies K(s < 0) (Eq. 35 undone)
+    over the forecast span: theta(t+T) = sum_{s > -5 s} K(s) dt eta(t + T - s)."""
+    t, eta, _ = _sea(80.0, seed=3)
+    eng = StreamingPredictor(kernel, StreamingConfig(method="hybrid", forecast_noncausal=True))
+    real = eng.forecaster
+    eng.forecaster = _OracleForecaster(np.concatenate([eta, np.zeros(200)]), real.n_fine,
+                                       real.n_cov)
+    preds = _push_all(eng, t[:600], eta[:600])
+    n, n_nc = int(round(36.0 / DT)), int(round(5.0 / DT))
+    for k in (400, 599):
+        p = preds[k]
+        for h in (0, 30, 60):  # h + n_nc <= n_fine: the whole non-causal span is forecast
+            s = np.arange(-n_nc, h + n)
+            full = (kernel(s * DT) * DT) @ eta[k + h - s]
+            assert p.trajectory_rad[h] == pytest.approx(full, rel=1e-9, abs=1e-14)
+
+
 def test_hybrid_with_zero_forecast_window_is_kernel(kernel):
     from ship_motion_predictor.wave_forecast import WaveForecastConfig
     t, eta, _ = _sea(60.0, seed=4)
