@@ -26,6 +26,7 @@ from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E
 
 from ship_motion_predictor.evaluation import evaluate, stream_predictions  # noqa: E402
 from ship_motion_predictor.kernel import pitch_kernel  # noqa: E402
+from ship_motion_predictor.nodes.predictor import snap_to_grid  # noqa: E402
 from ship_motion_predictor.simulator import (DEFAULT_START_STAMP_NS, TrialConfig,  # noqa: E402
                                              simulate)
 from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
@@ -84,6 +85,7 @@ def _run_chain(start_node, probe, duration_s, with_driver, time_scale):
 def _check_same_numbers(waves, poses):
     """Per message: the node's numbers are the offline engine's on the same samples."""
     t, eta = np.array([w[1] for w in waves]).T
+    t = np.array([snap_to_grid(x, 0.1) for x in t])  # as the node does
     stamps, traj, stds, valid, _ = stream_predictions(t, eta, _kernel(),
                                                       StreamingConfig(horizon_s=H))
     h = int(round(H / 0.1))

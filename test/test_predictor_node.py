@@ -27,6 +27,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from ship_motion_predictor.evaluation import stream_predictions  # noqa: E402
 from ship_motion_predictor.kernel import pitch_kernel  # noqa: E402
+from ship_motion_predictor.nodes.predictor import snap_to_grid  # noqa: E402
 from ship_motion_predictor.simulator import SeaTrial, TrialConfig  # noqa: E402
 from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
 from ship_motion_predictor.transfer_function import forrestal  # noqa: E402
@@ -154,6 +155,7 @@ def offline(samples, method="hybrid", horizon_s=6.0):
     tf = forrestal()
     kernel = pitch_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
     t, eta = np.array(samples, float).T
+    t = np.array([snap_to_grid(x, DT) for x in t])  # as the node does
     stamps, traj, stds, valid, _ = stream_predictions(
         t, eta, kernel, StreamingConfig(method=method, horizon_s=horizon_s))
     return stamps, traj, stds, valid

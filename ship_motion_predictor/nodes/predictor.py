@@ -54,8 +54,10 @@ Parameters (SI; ``ros2 param describe`` shows ranges) are validated when set and
 a reason.  Changes of the kernel (ship, rao_csv, speed, heading, probe_x_m), horizon, method,
 kernel length, grid rate or hygiene limits are applied live: a worker thread builds a new
 engine and replays the last few minutes of raw input into it, and the data path swaps it in
-between two samples (a rebuild takes ~0.3-1 s; predictions continue with the old settings
-until then).  ``probe_x_m`` < 0 means the default L/2 + 15.24 m (Kaplan: 50 ft ahead of the
+between two samples (or the diagnostics timer does, when no input flows); a rebuild takes
+~0.3-1 s, predictions continue with the old settings until then and none are lost.
+Input stamps within 1e-4 grid steps of a grid instant are snapped onto it (see
+:func:`snap_to_grid`) so on-grid samples give their prediction at once.  ``probe_x_m`` < 0 means the default L/2 + 15.24 m (Kaplan: 50 ft ahead of the
 forward perpendicular).  ``use_sim_time`` (built in) only affects the diagnostics stamps: all
 prediction stamps come from the input stamps.
 
@@ -64,9 +66,16 @@ Exit code 0 on SIGINT/SIGTERM, 2 for an invalid start-up configuration.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread: the per-sample mat-vecs are tiny, and OpenBLAS worker threads waking up on
+# a busy machine cost milliseconds of latency and several % of a core.  Must precede numpy
+# (imported by the message packages too).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import heapq
 import math
-import os
 import sys
 import threading
 import time
@@ -142,6 +151,18 @@ def set_stamp(header_stamp, t_s: float) -> None:
     us = int(round(t_s * 1e6))
     header_stamp.sec, rest = divmod(us, 1_000_000)
     header_stamp.nanosec = rest * 1000
+
+
+def snap_to_grid(t_s: float, dt: float) -> float:
+    """An input stamp within 1e-4 grid steps of the grid instant k dt becomes exactly k dt.
+
+    Epoch stamps (~1.8e9 s) carry ~2.4e-7 s of float rounding, more than the engine's grid
+    tolerance (1e-6 dt), so an on-grid sample could look a hair early and its prediction
+    would wait for the next sample (one sample period of latency).  The value is untouched.
+    """
+    k = round(t_s / dt)
+    grid = k * dt
+    return grid if abs(t_s - grid) <= 1e-4 * dt else t_s
 
 
 def imu_pitch(q) -> float:
@@ -251,7 +272,7 @@ class EngineBuilder:
                 engine = self.build(settings)
                 upto, samples = snapshot(engine.capacity * engine.dt + 2.0)
                 for t, v in samples:  # warm the new engine with the recent raw input
-                    engine.push(t, v)
+                    engine.push(snap_to_grid(t, engine.dt) if math.isfinite(t) else t, v)
                 self._on_built(generation, settings, engine, upto, time.perf_counter() - t0)
             except Exception as exc:  # noqa: BLE001 -- reported, the old engine stays
                 self._on_failed(generation, settings, f"{type(exc).__name__}: {exc}")
@@ -373,8 +394,6 @@ class PredictorNode(Node):
         self.diag = Diagnostics(self, hardware_id="ship_motion_predictor")
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.p["diagnostics_period_s"], self._diagnostics, clock=self.steady)
-        # a rebuilt engine goes in with the next sample, or here when no input is flowing
-        self.create_timer(0.1, self._install_if_idle, clock=self.steady)
         # per-period statistics
         self.published = 0
         self.withheld = 0
@@ -436,7 +455,7 @@ class PredictorNode(Node):
         with self._hist_lock:
             missing = [(t, v) for i, t, v in self._hist if i > upto]
         for t, v in missing:
-            engine.push(t, v)
+            engine.push(snap_to_grid(t, engine.dt) if math.isfinite(t) else t, v)
         engine.counters = self.engine.counters  # one set of counters over the node's life
         engine.counters["reconfigurations"] += 1
         self.engine = engine
@@ -451,10 +470,6 @@ class PredictorNode(Node):
             f"now {engine.method}, T {settings['horizon_s']:g} s, V {settings['speed']:.3f} "
             f"m/s, beta {settings['heading_deg']:g} deg (rebuilt in {seconds:.2f} s)")
 
-    def _install_if_idle(self) -> None:
-        if self._pending is not None:
-            self._install_pending()
-
     # ----------------------------------------------------------- data path
     def _on_wave(self, msg: PointStamped) -> None:
         t0 = time.perf_counter()
@@ -468,6 +483,8 @@ class PredictorNode(Node):
             if len(self._hist) > 1 and math.isfinite(t):
                 while self._hist[0][1] < t - self._hist_keep_s or len(self._hist) > 200_000:
                     self._hist.popleft()
+        if math.isfinite(t):
+            t = snap_to_grid(t, self.engine.dt)
         for pred in self.engine.push(t, v):
             self._publish(pred)
         dt = time.perf_counter() - t0
@@ -531,6 +548,8 @@ class PredictorNode(Node):
 
     # ---------------------------------------------------------- diagnostics
     def _diagnostics(self) -> None:
+        if self._pending is not None:  # no input flowing: install a rebuilt engine here
+            self._install_pending()
         now = time.monotonic()
         period = max(now - self._period_t0, 1e-9)
         e = self.engine

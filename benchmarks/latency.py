@@ -1,0 +1,249 @@
+"""End-to-end latency and CPU of the predictor node against a trivial relay, in one run.
+
+    cd /work/main && PYTHONPATH=$PWD AMENT_PREFIX_PATH=$PWD/.venv \\
+        .venv/bin/python benchmarks/latency.py [--duration-s 60] [--method hybrid] [--json]
+
+Processes: the installed ``predictor`` executable, a relay (this file with ``--relay``: an
+rclpy node that turns each /wave_height PointStamped into a PoseWithCovarianceStamped on
+/relay/predicted_pitch with stamp + horizon, nothing else) and this process, which publishes
+/wave_height (reliable, grid-aligned stamps, a simulated SS6 record) and subscribes both
+outputs.  Both nodes receive the same publications.  Latency = receipt of the output whose
+stamp is (input stamp + horizon) minus the publish instant of that input, both on this
+process's monotonic clock.  The predictor's first ``tau_e`` + 10 s of data are sent fast
+(it needs them before its predictions are valid), then ``--duration-s`` at ``--rate-hz``
+real time, over which latency and CPU (utime + stime from /proc/<pid>/stat) are measured.
+
+Goal (issue 4, section 5): predictor p99 - relay p99 < 1 ms; predictor CPU < 5 % of a core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+HORIZON_S = 6.0
+T0 = 1_767_225_600.0
+
+
+def _stamp(msg_stamp, t_s: float) -> None:
+    us = int(round(t_s * 1e6))
+    msg_stamp.sec, rest = divmod(us, 1_000_000)
+    msg_stamp.nanosec = rest * 1000
+
+
+def _key(stamp) -> int:
+    return int(round((stamp.sec + stamp.nanosec * 1e-9) * 1e4))
+
+
+def relay_main() -> int:
+    """The trivial relay node (runs in its own process)."""
+    import rclpy
+    from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    rclpy.init()
+    node = rclpy.create_node("relay")
+    pub = node.create_publisher(PoseWithCovarianceStamped, "/relay/predicted_pitch",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    out = PoseWithCovarianceStamped()
+    out.header.frame_id = "base_link"
+
+    def cb(msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        _stamp(out.header.stamp, t + HORIZON_S)
+        out.pose.pose.orientation.y = msg.point.z * 1e-3
+        out.pose.pose.orientation.w = 1.0
+        pub.publish(out)
+
+    node.create_subscription(PointStamped, "/wave_height", cb,
+                             QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def percentiles(lat_s) -> dict:
+    a = np.asarray(lat_s) * 1e3
+    return {"n": int(a.size), "median_ms": float(np.median(a)),
+            "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max())}
+
+
+def bench(args) -> dict:
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                           "AMENT_PREFIX_PATH")})
+    import rclpy
+    from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from ship_motion_predictor.simulator import SeaTrial, TrialConfig
+
+    exe = Path(sys.prefix) / "lib" / "ship_motion_predictor" / "predictor"
+    logs = open(os.devnull, "w") if not args.verbose else None
+    pred = subprocess.Popen([str(exe), "--ros-args", "-p", f"method:={args.method}",
+                             "-p", f"horizon_s:={HORIZON_S}",
+                             "-p", f"publish_trajectory:={str(args.trajectory).lower()}"],
+                            env=env, stdout=logs, stderr=logs, start_new_session=True)
+    relay = subprocess.Popen([sys.executable, __file__, "--relay"], env=env, stdout=logs,
+                             stderr=logs, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("latency_bench")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(PointStamped, "/wave_height", qos)
+    sent: dict[int, int] = {}
+    got = {"pred": {}, "relay": {}}
+
+    def receiver(name):
+        def cb(msg):
+            got[name][_key(msg.header.stamp)] = time.monotonic_ns()
+        return cb
+
+    node.create_subscription(PoseWithCovarianceStamped, "/predicted_pitch", receiver("pred"),
+                             qos)
+    node.create_subscription(PoseWithCovarianceStamped, "/relay/predicted_pitch",
+                             receiver("relay"), qos)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    try:
+        t_end = time.monotonic() + 30
+        while pub.get_subscription_count() < 2 or (
+                node.count_publishers("/predicted_pitch") < 1
+                or node.count_publishers("/relay/predicted_pitch") < 1):
+            if time.monotonic() > t_end:
+                raise RuntimeError("predictor/relay did not come up")
+            time.sleep(0.1)
+        time.sleep(1.0)
+        dt = 1.0 / args.rate_hz
+        n_warm = int(46.0 / dt)
+        n_meas = int(args.duration_s / dt)
+        sea = SeaTrial(TrialConfig(seed=11))
+        eta = sea.sample(np.arange(n_warm + n_meas) * dt)["eta_probe"]
+        msg = PointStamped()
+        msg.header.frame_id = "wave_probe"
+        for k in range(n_warm):  # fill the predictor's buffer fast
+            _stamp(msg.header.stamp, T0 + k * dt)
+            msg.point.z = float(eta[k])
+            pub.publish(msg)
+            time.sleep(0.005)
+        time.sleep(1.0)
+        cpu0 = {n: cpu_seconds(p.pid) for n, p in (("pred", pred), ("relay", relay))}
+        w0 = time.monotonic()
+        next_t = w0
+        for k in range(n_warm, n_warm + n_meas):
+            next_t += dt
+            while True:
+                rest = next_t - time.monotonic()
+                if rest <= 0:
+                    break
+                time.sleep(min(rest, 0.01))
+            t = T0 + k * dt
+            _stamp(msg.header.stamp, t)
+            msg.point.z = float(eta[k])
+            key = int(round((t + HORIZON_S) * 1e4))
+            sent[key] = time.monotonic_ns()
+            pub.publish(msg)
+        wall = time.monotonic() - w0
+        cpu1 = {n: cpu_seconds(p.pid) for n, p in (("pred", pred), ("relay", relay))}
+        time.sleep(1.0)
+    finally:
+        stop.set()
+        th.join(2.0)
+        for p in (pred, relay):
+            p.send_signal(signal.SIGINT)
+        codes = [p.wait(15) for p in (pred, relay)]
+        node.destroy_node()
+        rclpy.shutdown()
+    lat = {}
+    for name in ("pred", "relay"):
+        lat[name] = [(got[name][k] - sent[k]) * 1e-9 for k in sent if k in got[name]]
+    res = {"method": args.method, "rate_hz": args.rate_hz, "duration_s": wall,
+           "trajectory": args.trajectory, "sent": len(sent),
+           "predictor": percentiles(lat["pred"]), "relay": percentiles(lat["relay"]),
+           "predictor_cpu_percent": 100.0 * (cpu1["pred"] - cpu0["pred"]) / wall,
+           "relay_cpu_percent": 100.0 * (cpu1["relay"] - cpu0["relay"]) / wall,
+           "exit_codes": codes}
+    if args.dump:
+        res["latency_ms"] = {n: [(got[n][k] - sent[k]) * 1e-6 if k in got[n] else None
+                                 for k in sorted(sent)] for n in ("pred", "relay")}
+    both = [k for k in sent if k in got["pred"] and k in got["relay"]]
+    paired = np.array([(got["pred"][k] - got["relay"][k]) * 1e-6 for k in both])
+    res["paired_added_ms"] = {"median": float(np.median(paired)),
+                              "p99": float(np.percentile(paired, 99))}
+    res["added_p99_ms"] = res["predictor"]["p99_ms"] - res["relay"]["p99_ms"]
+    res["added_median_ms"] = res["predictor"]["median_ms"] - res["relay"]["median_ms"]
+    res["median_ratio"] = res["predictor"]["median_ms"] / res["relay"]["median_ms"]
+    res["p99_ratio"] = res["predictor"]["p99_ms"] / res["relay"]["p99_ms"]
+    res["goal_met"] = bool(res["added_p99_ms"] < 1.0 and res["predictor_cpu_percent"] < 5.0)
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--duration-s", type=float, default=60.0)
+    ap.add_argument("--rate-hz", type=float, default=10.0)
+    ap.add_argument("--method", choices=["kernel", "hybrid"], default="hybrid")
+    ap.add_argument("--no-trajectory", dest="trajectory", action="store_false",
+                    help="predictor without predicted_pitch_trajectory")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--verbose", action="store_true", help="show the nodes' output")
+    ap.add_argument("--dump", action="store_true", help="with --json: every latency, ms")
+    args = ap.parse_args(argv)
+    if args.relay:
+        return relay_main()
+    res = bench(args)
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        p, r = res["predictor"], res["relay"]
+        print(f"{res['sent']} samples at {res['rate_hz']:g} Hz over {res['duration_s']:.1f} s, "
+              f"method {res['method']}, trajectory {'on' if res['trajectory'] else 'off'}")
+        print(f"  relay      median {r['median_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  max "
+              f"{r['max_ms']:.3f} ms  ({r['n']} matched)  CPU {res['relay_cpu_percent']:.2f} %")
+        print(f"  predictor  median {p['median_ms']:.3f} ms  p99 {p['p99_ms']:.3f} ms  max "
+              f"{p['max_ms']:.3f} ms  ({p['n']} matched)  CPU "
+              f"{res['predictor_cpu_percent']:.2f} %")
+        print(f"  added: median {res['added_median_ms']:.3f} ms, p99 {res['added_p99_ms']:.3f} "
+              f"ms; ratio median {res['median_ratio']:.2f}, p99 {res['p99_ratio']:.2f}; goal "
+              f"(< 1 ms added at p99, < 5 % CPU) {'met' if res['goal_met'] else 'NOT met'}")
+        pa = res["paired_added_ms"]
+        print(f"  paired (same input, predictor receipt - relay receipt): median "
+              f"{pa['median']:.3f} ms, p99 {pa['p99']:.3f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
