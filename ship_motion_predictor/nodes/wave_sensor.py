@@ -28,7 +28,9 @@ Exit code 0 on SIGINT and SIGTERM; 2 when the start-up configuration is invalid.
 
 from __future__ import annotations
 
+import faulthandler
 import math
+import signal
 import socket
 import sys
 import threading
@@ -141,6 +143,7 @@ class WaveSensorNode(Node):
         self.counts = {"published": 0, "withheld_warmup": 0, "range_msgs": 0, "imu_msgs": 0,
                        "out_of_range": 0}
         self.last_error = ""
+        self.input_open = False
         self._rate_ref = (time.monotonic(), 0, 0)
         self._rates = (0.0, 0.0)
         self._make_compensator()
@@ -265,6 +268,7 @@ class WaveSensorNode(Node):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 sock.bind((host, port))
                 sock.settimeout(0.1)
+                self.input_open = True
             except OSError as exc:
                 self._error(f"udp bind {host}:{port} failed: {exc}")
                 stop.wait(1.0)
@@ -282,6 +286,7 @@ class WaveSensorNode(Node):
             except OSError as exc:
                 self._error(f"udp receive failed: {exc}")
             finally:
+                self.input_open = False
                 sock.close()
 
     def _serial_loop(self, stop: threading.Event):
@@ -291,6 +296,7 @@ class WaveSensorNode(Node):
         while not stop.is_set():
             try:
                 dev = serial.Serial(port, baud, timeout=0.1)
+                self.input_open = True
             except (serial.SerialException, OSError, ValueError) as exc:
                 self._error(f"serial open {port} failed: {exc}")
                 stop.wait(1.0)
@@ -308,12 +314,14 @@ class WaveSensorNode(Node):
                 self._error(f"serial read {port} failed: {exc}")
                 stop.wait(0.5)
             finally:
+                self.input_open = False
                 dev.close()
 
     def _lines(self, lines, receive_ns: int):
         for raw in lines:
             with self._lock:
                 reading = self.parser.feed(raw)
+                self.get_logger().debug(f"line {raw!r} -> {reading or self.parser.last_error}")
                 if reading is None:
                     continue
                 self.counts["range_msgs"] += 1
@@ -379,6 +387,8 @@ class WaveSensorNode(Node):
             state = self.comp.state
             values = {
                 "input": self._input_name(),
+                "input_open": self.input_open if self.cfg["input_mode"] != "topics"
+                else self._range_sub is not None,
                 "range_rate_hz": f"{self._rates[0]:.2f}",
                 "imu_rate_hz": f"{self._rates[1]:.2f}",
                 "range_readings": n_r, "imu_samples": n_i,
@@ -423,23 +433,30 @@ class WaveSensorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 <pid>` dumps every thread's stack
     code = 0
+    node = None
     try:
+        rclpy.init(args=args)
         node = WaveSensorNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        pass  # SIGINT / SIGTERM: a normal stop
     except (ConfigError, rclpy.exceptions.InvalidParameterValueException,
             rclpy.exceptions.InvalidParameterTypeException) as exc:
         print(f"wave_sensor: invalid configuration: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # a second signal during the teardown must not turn a clean stop into a traceback
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        try:
+            if node is not None:
+                node.close()
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
     return code
 
 
