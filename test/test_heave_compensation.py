@@ -197,3 +197,38 @@ def test_nan_gap_and_backwards_stamps_reset_and_recover():
     assert comp.add_range(11.0, float("inf")) == [] and comp.counts["range_not_finite"] == 1
     with pytest.raises(ValueError):
         HeaveCompensator(-1.0)
+
+
+def _sim_errors(duration_s, rate_hz=10.0, corner_hz=0.01, seed=1):
+    from ship_motion_predictor.simulator import SeaTrial, TrialConfig
+
+    sea = SeaTrial(TrialConfig(hs_m=5.0, tp_s=12.4, speed_m_s=knots_to_m_s(20.0),
+                               heading_rad=0.0, duration_s=duration_s, rate_hz=rate_hz,
+                               seed=seed))
+    t = np.arange(int(duration_s * rate_hz)) / rate_hz
+    d = sea.sample(t)
+    comp = HeaveCompensator(sea.mount_height_m, corner_hz=corner_hz)
+    out = []
+    for i in range(t.size):  # IMU and range on the simulator's common grid
+        out += comp.add_imu(t[i], d["orientation"][i], d["mount_specific_force"][i])
+        out += comp.add_range(t[i], d["range"][i])
+    assert len(out) == t.size
+    te = np.array([e.t for e in out])
+    idx = np.rint(te * rate_hz).astype(int)
+    err = np.array([e.eta for e in out]) - d["eta_probe_true"][idx]
+    settled = np.array([e.settled for e in out])
+    return te[settled], err[settled], d, sea, comp
+
+
+def test_simulator_ss6_20kn_below_5_percent_and_no_drift_over_an_hour():
+    t, err, d, sea, comp = _sim_errors(3600.0)
+    rms_wave = np.sqrt(np.mean(d["eta_probe_true"] ** 2))
+    rms_err = np.sqrt(np.mean(err**2))
+    unc = np.sqrt(np.mean((sea.mount_height_m - d["range"] - d["eta_probe_true"]) ** 2))
+    first, last = (np.sqrt(np.mean(err[(t >= a) & (t < a + 600)] ** 2)) for a in (300, 3000))
+    print(f"simulator SS6 20 kn 1 h: rms wave {rms_wave:.3f} m, uncompensated error "
+          f"{unc:.3f} m, compensated {rms_err * 1000:.1f} mm = {100 * rms_err / rms_wave:.2f} %;"
+          f" 300-900 s {first * 1000:.1f} mm, 3000-3600 s {last * 1000:.1f} mm")
+    assert unc > 0.5 * rms_wave
+    assert rms_err < 0.05 * rms_wave
+    assert last < 0.05 * rms_wave and last < 1.5 * first and abs(np.mean(err[t > 3000])) < 0.01
