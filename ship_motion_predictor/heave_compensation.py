@@ -50,7 +50,10 @@ Residual error of the default corner 0.01 Hz (|H|, phase of H, |1 - H| = relativ
     0.20     1.000   -0.07        0.0012
 
 (Negative phase = the estimate lags the truth.)  Weighted by an SS6 Bretschneider spectrum in
-encounter frequency at 20 kn head seas, the rms of (1 - H) is 0.6 % of the displacement rms; against the project simulator (SS6, 20 kn, Forrestal) the rms error of eta is 11 mm = 0.9 % of the rms wave elevation (benchmarks/heave_compensation.py).
+encounter frequency at 20 kn head seas,
+the rms of (1 - H) is 0.6 % of the displacement rms; against the project simulator (SS6,
+20 kn, Forrestal) the rms error of eta is 11 mm = 0.9 % of the rms wave elevation
+(benchmarks/heave_compensation.py).
 The price is the settling time after a (re)start: the impulse response of 1 - H decays like
 t^4 exp(-w_c t); ``HeaveFilter.settling_time()`` (13.5 / w_c, 215 s at 0.01 Hz) is the
 default warm-up during which the compensator flags its output as not settled.
