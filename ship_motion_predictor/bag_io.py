@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import ros_messages as rm
+from .rosbag2_mcap import BagError, Rosbag2McapWriter, qos_profile
 
 TRIAL_METADATA_NAME = "ship_motion_predictor.trial"
 WAVE_RECORD_METADATA_NAME = "ship_motion_predictor.wave_record"
@@ -83,21 +84,9 @@ IMU_ORIENTATION_VAR_RAD2 = math.radians(0.01) ** 2
 IMU_ANGULAR_VELOCITY_VAR = math.radians(0.01) ** 2  # (rad/s)^2
 IMU_LINEAR_ACCELERATION_VAR = 0.005**2  # (m/s^2)^2
 
-_INFINITE = "    sec: 9223372036\n    nsec: 854775807"
-
-
-def qos_yaml(reliability: str = "reliable", depth: int = 10, durability: str = "volatile") -> str:
-    """One-profile ``offered_qos_profiles`` string as rosbag2 Jazzy writes it (YAML, v9)."""
-    return (
-        f"- history: keep_last\n  depth: {int(depth)}\n  reliability: {reliability}\n"
-        f"  durability: {durability}\n  deadline:\n{_INFINITE}\n  lifespan:\n{_INFINITE}\n"
-        f"  liveliness: automatic\n  liveliness_lease_duration:\n{_INFINITE}\n"
-        "  avoid_ros_namespace_conventions: false"
-    )
-
-
-SENSOR_DATA_QOS = qos_yaml("best_effort", 5)  # rclcpp::SensorDataQoS
-RELIABLE_QOS = qos_yaml("reliable", 10)  # rclcpp default
+#: offered QoS of the trial topics, as rosbag2 records them (history keep_last)
+SENSOR_DATA_QOS = [qos_profile("keep_last", 5, "best_effort")]  # rclcpp::SensorDataQoS
+RELIABLE_QOS = [qos_profile("keep_last", 10, "reliable")]  # rclcpp default
 #: topic -> offered QoS (raw sensor streams best effort, derived and truth topics reliable)
 TOPIC_QOS = {
     topic: SENSOR_DATA_QOS if topic in (SHIP_IMU, SENSOR_RANGE, SENSOR_IMU) else RELIABLE_QOS
@@ -105,13 +94,9 @@ TOPIC_QOS = {
 }
 
 
-class BagError(RuntimeError):
-    """A trial bag that cannot be read as asked (one-line message)."""
+# -- messages (shared with the live sea_simulator node) -------------------------------------
 
-
-# -- writing --------------------------------------------------------------------------------
-
-def _header(t_ns: int, frame: str) -> dict:
+def header(t_ns: int, frame: str) -> dict:
     return {"stamp": rm.stamp(t_ns), "frame_id": frame}
 
 
@@ -119,9 +104,10 @@ def _diag(var: float) -> list:
     return [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
 
 
-def _imu(t_ns, frame, q, omega_y, f):
+def imu_message(t_ns, frame, q, omega_y, f) -> dict:
+    """sensor_msgs/Imu: orientation (x, y, z, w), pitch rate on y, specific force (body)."""
     return {
-        "header": _header(t_ns, frame),
+        "header": header(t_ns, frame),
         "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
         "orientation_covariance": _diag(IMU_ORIENTATION_VAR_RAD2),
         "angular_velocity": {"x": 0.0, "y": float(omega_y), "z": 0.0},
@@ -131,67 +117,72 @@ def _imu(t_ns, frame, q, omega_y, f):
     }
 
 
-def _point(t_ns, frame, z):
-    return {"header": _header(t_ns, frame), "point": {"x": 0.0, "y": 0.0, "z": float(z)}}
+def point_message(t_ns, frame, z) -> dict:
+    """geometry_msgs/PointStamped with the value in point.z."""
+    return {"header": header(t_ns, frame), "point": {"x": 0.0, "y": 0.0, "z": float(z)}}
 
 
-def write_trial(path, trial, chunk_size: int = 1 << 20) -> Path:
+def velocity_message(t_ns: int, speed_m_s: float) -> dict:
+    """geometry_msgs/TwistStamped: speed through water in twist.linear.x (m/s)."""
+    return {"header": header(t_ns, BASE_FRAME),
+            "twist": {"linear": {"x": float(speed_m_s), "y": 0.0, "z": 0.0},
+                      "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}}
+
+
+def sample_messages(data: dict, i: int, t_ns: int, noise_m: float) -> dict:
+    """topic -> message dict for sample ``i`` of :meth:`simulator.SeaTrial.sample` output
+    (every topic of the contract but /ship/velocity, which is 1 Hz)."""
+    q = data["orientation"][i]
+    return {
+        WAVE_HEIGHT: point_message(t_ns, PROBE_FRAME, data["eta_probe"][i]),
+        SHIP_IMU: imu_message(t_ns, BASE_FRAME, q, data["pitch_rate"][i],
+                              data["cg_specific_force"][i]),
+        SENSOR_RANGE: {
+            "header": header(t_ns, SENSOR_FRAME), "radiation_type": RANGE_RADIATION_TYPE,
+            "field_of_view": RANGE_FIELD_OF_VIEW_RAD, "min_range": RANGE_MIN_M,
+            "max_range": RANGE_MAX_M, "range": float(data["range"][i]),
+            "variance": float(noise_m) ** 2},
+        SENSOR_IMU: imu_message(t_ns, SENSOR_FRAME, q, data["pitch_rate"][i],
+                                data["mount_specific_force"][i]),
+        TRUE_WAVE_HEIGHT: point_message(t_ns, PROBE_FRAME, data["eta_probe_true"][i]),
+        TRUE_HEAVE: point_message(t_ns, BASE_FRAME, data["heave"][i]),
+        TRUE_WAVE_CG: point_message(t_ns, BASE_FRAME, data["eta_cg"][i]),
+    }
+
+
+# -- writing --------------------------------------------------------------------------------
+
+def _open_writer(path: Path, topics) -> Rosbag2McapWriter:
+    """A rosbag2-compatible writer for an offline file (chunks by size, not by time)."""
+    w = Rosbag2McapWriter(path, chunk_duration_s=1e9, fsync=False,
+                          library="ship_motion_predictor.bag_io")
+    for topic in topics:
+        w.add_topic(topic, TOPIC_TYPES[topic], TOPIC_QOS[topic])
+    return w
+
+
+def write_trial(path, trial) -> Path:
     """Write ``trial`` (:class:`simulator.Trial`) to the MCAP file ``path``; returns the path.
 
     Written to ``path + '.part'`` and renamed, so a failed write leaves no half bag behind.
+    log_time = publish_time = the header stamp.
     """
-    from mcap.writer import CompressionType, Writer
-
-    from .rosbag2_mcap import type_hash
-
     path = Path(path)
     tmp = path.with_name(path.name + ".part")
     d = trial.data
-    stamps = [int(s) for s in trial.stamps_ns]
-    speed = float(trial.config.speed_m_s)
     sec = np.floor(trial.t_s + 1e-9)
     velocity_at = np.concatenate(([True], sec[1:] > sec[:-1]))
     enc = {t: rm.encoder(t) for t in set(TOPIC_TYPES.values())}
-    with open(tmp, "wb") as fh:
-        w = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="ship_motion_predictor.bag_io")
-        schema_ids = {t: w.register_schema(name=t, encoding="ros2msg",
-                                           data=rm.message_definition(t).encode())
-                      for t in sorted(set(TOPIC_TYPES.values()))}
-        chan = {topic: w.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=schema_ids[typ],
-            metadata={"offered_qos_profiles": TOPIC_QOS[topic],
-                      "topic_type_hash": type_hash(typ)})
-            for topic, typ in TOPIC_TYPES.items()}
-        seq = dict.fromkeys(TOPIC_TYPES, 0)
-
-        def put(topic, t_ns, msg):
-            w.add_message(chan[topic], log_time=t_ns, publish_time=t_ns, sequence=seq[topic],
-                          data=enc[TOPIC_TYPES[topic]](msg))
-            seq[topic] += 1
-
-        q, qm = d["orientation"], d["orientation"]
-        cg_f, mount_f = d["cg_specific_force"], d["mount_specific_force"]
-        for i, t_ns in enumerate(stamps):
-            put(WAVE_HEIGHT, t_ns, _point(t_ns, PROBE_FRAME, d["eta_probe"][i]))
-            put(SHIP_IMU, t_ns, _imu(t_ns, BASE_FRAME, q[i], d["pitch_rate"][i], cg_f[i]))
-            put(SENSOR_RANGE, t_ns, {
-                "header": _header(t_ns, SENSOR_FRAME), "radiation_type": RANGE_RADIATION_TYPE,
-                "field_of_view": RANGE_FIELD_OF_VIEW_RAD, "min_range": RANGE_MIN_M,
-                "max_range": RANGE_MAX_M, "range": float(d["range"][i]),
-                "variance": float(trial.config.noise_m) ** 2})
-            put(SENSOR_IMU, t_ns, _imu(t_ns, SENSOR_FRAME, qm[i], d["pitch_rate"][i],
-                                       mount_f[i]))
-            if velocity_at[i]:
-                put(SHIP_VELOCITY, t_ns, {
-                    "header": _header(t_ns, BASE_FRAME),
-                    "twist": {"linear": {"x": speed, "y": 0.0, "z": 0.0},
-                              "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}})
-            put(TRUE_WAVE_HEIGHT, t_ns, _point(t_ns, PROBE_FRAME, d["eta_probe_true"][i]))
-            put(TRUE_HEAVE, t_ns, _point(t_ns, BASE_FRAME, d["heave"][i]))
-            put(TRUE_WAVE_CG, t_ns, _point(t_ns, BASE_FRAME, d["eta_cg"][i]))
-        w.add_metadata(TRIAL_METADATA_NAME, {k: str(v) for k, v in trial.metadata().items()})
-        w.finish()
+    w = _open_writer(tmp, TOPIC_TYPES)
+    for i, t_ns in enumerate(int(s) for s in trial.stamps_ns):
+        msgs = sample_messages(d, i, t_ns, trial.config.noise_m)
+        if velocity_at[i]:
+            msgs[SHIP_VELOCITY] = velocity_message(t_ns, trial.config.speed_m_s)
+        for topic in TOPIC_TYPES:
+            if topic in msgs:
+                w.write(topic, enc[TOPIC_TYPES[topic]](msgs[topic]), t_ns, t_ns)
+    w.add_metadata(TRIAL_METADATA_NAME, {k: str(v) for k, v in trial.metadata().items()})
+    w.close()
     os.replace(tmp, path)
     return path
 
@@ -200,10 +191,6 @@ def write_wave_record(path, record) -> Path:
     """Write a measured wave record (``wave_record.WaveRecord``: t_s epoch s, eta_m m) as
     /wave_height PointStamped messages (frame 'wave_probe', stamp = sample time), plus a
     ``ship_motion_predictor.wave_record`` metadata record (source and row counts)."""
-    from mcap.writer import CompressionType, Writer
-
-    from .rosbag2_mcap import type_hash
-
     t = np.asarray(record.t_s, float)
     eta = np.asarray(record.eta_m, float)
     if t.shape != eta.shape or t.ndim != 1:
@@ -214,21 +201,13 @@ def write_wave_record(path, record) -> Path:
     path = Path(path)
     tmp = path.with_name(path.name + ".part")
     enc = rm.encoder(POINT_STAMPED)
-    with open(tmp, "wb") as fh:
-        w = Writer(fh, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="ship_motion_predictor.bag_io")
-        sid = w.register_schema(name=POINT_STAMPED, encoding="ros2msg",
-                                data=rm.message_definition(POINT_STAMPED).encode())
-        cid = w.register_channel(topic=WAVE_HEIGHT, message_encoding="cdr", schema_id=sid,
-                                 metadata={"offered_qos_profiles": TOPIC_QOS[WAVE_HEIGHT],
-                                           "topic_type_hash": type_hash(POINT_STAMPED)})
-        for i, (t_ns, z) in enumerate(zip(stamps.tolist(), eta.tolist())):
-            w.add_message(cid, log_time=t_ns, publish_time=t_ns, sequence=i,
-                          data=enc(_point(t_ns, PROBE_FRAME, z)))
-        meta = {"source": str(getattr(record, "source", ""))}
-        meta.update({f"count_{k}": str(v) for k, v in getattr(record, "counts", {}).items()})
-        w.add_metadata(WAVE_RECORD_METADATA_NAME, meta)
-        w.finish()
+    w = _open_writer(tmp, [WAVE_HEIGHT])
+    for t_ns, z in zip(stamps.tolist(), eta.tolist()):
+        w.write(WAVE_HEIGHT, enc(point_message(t_ns, PROBE_FRAME, z)), t_ns, t_ns)
+    meta = {"source": str(getattr(record, "source", ""))}
+    meta.update({f"count_{k}": str(v) for k, v in getattr(record, "counts", {}).items()})
+    w.add_metadata(WAVE_RECORD_METADATA_NAME, meta)
+    w.close()
     os.replace(tmp, path)
     return path
 

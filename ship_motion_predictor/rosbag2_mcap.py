@@ -70,7 +70,7 @@ _HEADER = struct.Struct("<BQ")
 _MESSAGE = struct.Struct("<BQHIQQ")
 
 
-class BagError(Exception):
+class BagError(RuntimeError):
     """A bag cannot be read or written; the message says why and what to do."""
 
 

@@ -150,34 +150,6 @@ def trial_config(p: dict, start_stamp_ns: int) -> TrialConfig:
         start_stamp_ns=start_stamp_ns)
 
 
-def sample_messages(data: dict, i: int, t_ns: int, noise_m: float) -> dict:
-    """topic -> message dict of sample ``i`` of ``SeaTrial.sample`` output, as bag_io writes."""
-    q = data["orientation"][i]
-    msgs = {
-        bio.WAVE_HEIGHT: bio._point(t_ns, bio.PROBE_FRAME, data["eta_probe"][i]),
-        bio.SHIP_IMU: bio._imu(t_ns, bio.BASE_FRAME, q, data["pitch_rate"][i],
-                               data["cg_specific_force"][i]),
-        bio.SENSOR_RANGE: {
-            "header": bio._header(t_ns, bio.SENSOR_FRAME),
-            "radiation_type": bio.RANGE_RADIATION_TYPE,
-            "field_of_view": bio.RANGE_FIELD_OF_VIEW_RAD, "min_range": bio.RANGE_MIN_M,
-            "max_range": bio.RANGE_MAX_M, "range": float(data["range"][i]),
-            "variance": float(noise_m) ** 2},
-        bio.SENSOR_IMU: bio._imu(t_ns, bio.SENSOR_FRAME, q, data["pitch_rate"][i],
-                                 data["mount_specific_force"][i]),
-        bio.TRUE_WAVE_HEIGHT: bio._point(t_ns, bio.PROBE_FRAME, data["eta_probe_true"][i]),
-        bio.TRUE_HEAVE: bio._point(t_ns, bio.BASE_FRAME, data["heave"][i]),
-        bio.TRUE_WAVE_CG: bio._point(t_ns, bio.BASE_FRAME, data["eta_cg"][i]),
-    }
-    return msgs
-
-
-def velocity_message(t_ns: int, speed_m_s: float) -> dict:
-    return {"header": bio._header(t_ns, bio.BASE_FRAME),
-            "twist": {"linear": {"x": float(speed_m_s), "y": 0.0, "z": 0.0},
-                      "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}}
-
-
 class SeaSimulatorNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
@@ -295,7 +267,7 @@ class SeaSimulatorNode(Node):
     def _publish_sample(self, n: int) -> None:
         data, i = self._sample(n)
         t_ns = self.stamp_ns(n)
-        msgs = sample_messages(data, i, t_ns, self.cfg.noise_m)
+        msgs = bio.sample_messages(data, i, t_ns, self.cfg.noise_m)
         for topic, pub in self.pubs.items():
             if topic == bio.SHIP_VELOCITY:
                 continue
@@ -304,7 +276,7 @@ class SeaSimulatorNode(Node):
         # 1 Hz velocity, at each whole second of trial time (as in the trial bags)
         if n == 0 or math.floor(n / self.rate + 1e-9) > math.floor((n - 1) / self.rate + 1e-9):
             pub = self.pubs[bio.SHIP_VELOCITY]
-            pub.publish(self.enc[bio.SHIP_VELOCITY](velocity_message(t_ns,
+            pub.publish(self.enc[bio.SHIP_VELOCITY](bio.velocity_message(t_ns,
                                                                      self.cfg.speed_m_s)))
             self.published += 1
 
