@@ -16,7 +16,7 @@ wave_sensor:
     highpass_corner_hz: 0.01    # heave filter corner (5 poles at -2 pi fc), Hz [0.002, 0.05]
     warmup_s: -1.0              # output withheld after a filter (re)start, s; < 0 = automatic (~2/fc)
     publish_unsettled: false    # publish during the warm-up too
-    max_imu_gap_s: 0.5          # an IMU gap longer than this resets the heave filter, s
+    max_imu_gap_s: 1.0          # an IMU gap longer than this resets the heave filter (shorter: bridged), s
     max_range_wait_s: 0.5       # a range waits this long for the IMU to cover its instant, s
     frame_id: wave_probe        # frame_id of /wave_height
     diagnostics_period_s: 1.0   # /diagnostics period, s

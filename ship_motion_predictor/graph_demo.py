@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-TIME_SCALE = 20.0
+TIME_SCALE = 10.0
 
 
 def executable(name: str) -> Path:

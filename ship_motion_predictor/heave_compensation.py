@@ -68,8 +68,10 @@ Streaming
 ``HeaveCompensator`` takes IMU samples and range samples with their own stamps at their own
 rates; the displacement and the beam tilt are linearly interpolated to each range instant.  A
 range that is newer than the latest IMU sample waits (up to ``max_range_wait_s``) until the IMU
-covers it.  Non-finite IMU data or a gap in the IMU longer than ``max_imu_gap_s`` resets the
-filter (state 'reset' -> 'warming_up' -> 'ok') and is counted with a reason.
+covers it.  Non-finite IMU data or a gap in the IMU longer than ``max_imu_gap_s`` (default 1 s)
+resets the filter (state 'reset' -> 'warming_up' -> 'ok') and is counted with a reason; shorter
+gaps (a few samples lost by a best-effort transport) are integrated across and counted as
+``imu_gap_bridged``, because a reset costs a whole warm-up (~2/f_c).
 """
 
 from __future__ import annotations
@@ -238,7 +240,7 @@ class HeaveCompensator:
     """
 
     def __init__(self, mount_height_m: float, corner_hz: float = 0.01,
-                 warmup_s: Optional[float] = None, max_imu_gap_s: float = 0.5,
+                 warmup_s: Optional[float] = None, max_imu_gap_s: float = 1.0,
                  max_range_wait_s: float = 0.5, history_s: float = 5.0, g: float = G):
         if not (math.isfinite(mount_height_m) and mount_height_m >= 0):
             raise ValueError(f"mount_height_m must be >= 0, got {mount_height_m}")
@@ -303,8 +305,13 @@ class HeaveCompensator:
             if t <= last:
                 self._count("imu_stamp_not_increasing", f"IMU stamp {t:.6f} <= {last:.6f}")
                 return []
-            if t - last > self.max_imu_gap_s:
-                self.reset("imu_gap", f"IMU gap of {t - last:.3f} s > {self.max_imu_gap_s} s")
+            gap = t - last
+            if gap > self.max_imu_gap_s:
+                self.reset("imu_gap", f"IMU gap of {gap:.3f} s > {self.max_imu_gap_s} s")
+            elif len(self._ht) > 1 and gap > 2.5 * (last - self._ht[-2]):
+                # lost IMU samples (best-effort transport): the filter integrates across the
+                # gap with the acceleration linear in between; counted, no reset
+                self._count("imu_gap_bridged", f"IMU gap of {gap:.3f} s bridged")
         z = self.filter.step(t, a)
         if self._state in ("reset", "no_imu"):
             self._state = "running"

@@ -186,6 +186,8 @@ def test_nan_gap_and_backwards_stamps_reset_and_recover():
             out += comp.add_range(0.02 * k - 0.001, 3.0)
     assert comp.state == "ok" and out and all(e.eta == pytest.approx(7.0) for e in out)
     assert not out[0].settled and out[-1].settled
+    comp.add_imu(0.02 * 199 + 0.3, LEVEL, (0, 0, G))  # 0.3 s: lost samples, bridged
+    assert comp.counts["imu_gap_bridged"] == 1 and comp.state == "ok" and comp.resets == 1
     comp.add_imu(10.0, LEVEL, (0, 0, G))  # 6 s gap
     assert comp.counts["reset_imu_gap"] == 1 and comp.state == "warming_up"
     assert comp.resets == 2

@@ -302,7 +302,7 @@ def test_topic_input_stamps_values_imu_loss(start_node, harness):
     # IMU loss: the node reports it and recovers with a warm-up once the IMU is back
     h.imu_on = False
     h.wait(lambda h: h.diags[-1][1] == 2 and "no IMU" in h.diags[-1][2], 5, "ERROR on IMU loss")
-    time.sleep(1.0)  # a gap well beyond max_imu_gap_s (0.5 s)
+    time.sleep(2.0)  # a gap well beyond max_imu_gap_s (1 s)
     h.imu_on = True
     h.wait(lambda h: h.diags[-1][0]["compensation_state"] == "warming_up", 5, "warm-up")
     h.wait(lambda h: h.diags[-1][0]["compensation_state"] == "ok", 6, "recovered")

@@ -83,7 +83,7 @@ PARAMETERS = {
     "warmup_s": (-1.0, "output withheld this long after a filter (re)start, s; < 0 = the "
                  "filter's 1 % settling time (~2 / corner)", ("float", -1.0, 7200.0)),
     "publish_unsettled": (False, "publish readings during the warm-up too", None),
-    "max_imu_gap_s": (0.5, "IMU gap that resets the heave filter, s", ("float", 0.01, 60.0)),
+    "max_imu_gap_s": (1.0, "IMU gap that resets the heave filter (shorter gaps are bridged), s", ("float", 0.01, 60.0)),
     "max_range_wait_s": (0.5, "how long a range waits for the IMU to cover its instant, s",
                          ("float", 0.01, 10.0)),
     "frame_id": ("wave_probe", "frame_id of /wave_height", None),
