@@ -154,17 +154,27 @@ def main(argv=None):
         rms = np.sqrt(np.mean(truth ** 2))
         sc = [float(np.sqrt(np.mean((f[ok] - truth) ** 2)) / rms)
               for f in (kal[:, i], ar[:, i], now)]
+        # robustness: the same score per 1-hour block, median over the blocks
+        block = np.floor((gt[o][ok] - t_fit_end) / 3600.0).astype(int)
+        med = []
+        for f in (kal[:, i], ar[:, i], now):
+            e2 = (f[ok] - truth) ** 2
+            per = [np.sqrt(e2[block == b].mean() / np.mean(truth[block == b] ** 2))
+                   for b in np.unique(block) if np.sum(block == b) > 1000]
+            med.append(float(np.median(per)))
+        res.setdefault("hourly_median", []).append(med)
         res["kalman"].append(sc[0])
         res["plain_ar"].append(sc[1])
         res["persistence"].append(sc[2])
         res["samples"].append(int(ok.sum()))
-        rows.append([f"{L:g}"] + [common.fmt(x) for x in sc] + [int(ok.sum())])
+        rows.append([f"{L:g}"] + [f"{common.fmt(x)} ({common.fmt(m)})" for x, m in zip(sc, med)]
+                    + [int(ok.sum())])
     hours = (t[-1] - t[0]) / 3600.0
     print(f"Wave-forecast relative rms error on the Spotter record ({hours:.1f} h, "
           f"{t.size} samples at 2.5 Hz, Hs ~ {4 * np.std(ec):.2f} m from the accepted samples); "
           f"engine grid {GRID_DT} s, AR({ORDER}) on {GRID_DT * DECIMATION:g} s; scored after "
           f"the first {FIT_S / 3600:g} h (plain AR fitted there on {n_fit} rows); engine run "
-          f"{tm.s:.1f} s\n")
+          f"{tm.s:.1f} s.  Each cell: whole-record score (median of the hourly scores)\n")
     print(common.md_table(["lead (s)", "Kalman AR (engine)", "plain AR (fit once)",
                            "persistence", "samples"], rows))
     print("\nInput hygiene on the record (engine counters; reader: "

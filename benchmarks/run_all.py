@@ -3,9 +3,10 @@
 
     python benchmarks/run_all.py [--quick] [--json]
 
-Each script runs in its own interpreter with the same environment; ``--quick`` and ``--json``
-are passed through.  Prints each script's output and its wall time; exit status 1 if any
-script failed.
+Each script runs in its own interpreter with the same environment.  ``--quick`` and ``--json``
+are passed to the scripts that take them (found in their source); for scripts without a
+``--quick`` flag the quick run passes a shorter duration instead (``QUICK_FALLBACK``).
+Prints each script's output and its wall time; exit status 1 if any script failed.
 """
 
 from __future__ import annotations
@@ -19,6 +20,19 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ORDER = ["paper_table.py", "accuracy_vs_horizon.py", "calibration.py", "real_water.py",
          "compute.py", "latency.py", "heave_compensation.py", "recorder_throughput.py"]
+QUICK_FALLBACK = {"latency.py": ["--duration-s", "10"], "recorder_throughput.py": ["--seconds",
+                                                                                   "0.5"]}
+
+
+def script_args(name: str, path: str, quick: bool, json_out: bool) -> list[str]:
+    src = open(path, encoding="utf-8").read()
+    shared = "common.parser(" in src  # this directory's scripts: --quick, --json, --seed
+    out = []
+    if quick:
+        out += ["--quick"] if shared or '"--quick"' in src else QUICK_FALLBACK.get(name, [])
+    if json_out and (shared or '"--json", action="store_true"' in src):
+        out.append("--json")
+    return out
 
 
 def main(argv=None):
@@ -26,7 +40,6 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    extra = [f for f, on in (("--quick", args.quick), ("--json", args.json)) if on]
     env = dict(os.environ)
     root = os.path.dirname(HERE)
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -38,6 +51,7 @@ def main(argv=None):
             continue
         print(f"## {name}\n", flush=True)
         t0 = time.perf_counter()
+        extra = script_args(name, path, args.quick, args.json)
         rc = subprocess.call([sys.executable, path] + extra, cwd=root, env=env)
         dt = time.perf_counter() - t0
         times.append((name, dt, rc))
