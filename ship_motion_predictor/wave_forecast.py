@@ -40,9 +40,9 @@ from filterpy.kalman import KalmanFilter
 class WaveForecastConfig:
     """Settings of :class:`KalmanWaveForecaster` (times in s, lengths in m)."""
 
-    order: int = 32  #: AR order p, in coarse steps
-    decimation: int = 5  #: coarse model step = decimation * grid step
-    fit_window_s: float = 240.0  #: history used by each Burg fit
+    order: int = 44  #: AR order p, in coarse steps (44 x 0.4 s = 17.6 s span; fit needs 36 s)
+    decimation: int = 4  #: coarse model step = decimation * grid step (0.4 s at 10 Hz)
+    fit_window_s: float = 600.0  #: history used by each Burg fit
     min_fit_s: float = 36.0  #: history needed before the first fit
     refit_interval_s: float = 20.0  #: time between refits
     horizon_s: float = 12.0  #: T_w, how far eta is extrapolated
