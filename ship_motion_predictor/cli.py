@@ -85,6 +85,9 @@ def _parser() -> argparse.ArgumentParser:
             p.add_argument("--horizons", type=_floats, default=_floats(DEFAULT_HORIZONS),
                            help="comma-separated horizons, s")
             p.add_argument("--plot", metavar="FILE.png")
+            p.add_argument("--no-online-pitch", action="store_true",
+                           help="do not feed the measured pitch back into the engine (its std "
+                                "then comes from the wave statistics alone)")
         else:
             p.add_argument("--horizons", type=_floats, default=_floats("1,2,3,4,5"))
         p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -191,7 +194,8 @@ def cmd_evaluate(args):
 
     meta = bag_io.read_metadata(args.bag)
     cond = trial_conditions(args, meta)
-    result = evaluate_bag(args.bag, method=args.method, horizons_s=args.horizons, **cond)
+    result = evaluate_bag(args.bag, method=args.method, horizons_s=args.horizons,
+                          online_pitch=not args.no_online_pitch, **cond)
     if args.plot:
         from .plotting import plot_evaluation
 
