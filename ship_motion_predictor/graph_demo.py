@@ -51,10 +51,16 @@ def _params(**kw) -> list[str]:
 
 
 def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
-              log=print) -> Path:
-    """Run the graph on ``trial`` (TrialConfig fields, SI); return the recorded MCAP path."""
+              log=print, bag: Path | None = None, exclude_regex: str = "") -> Path:
+    """Run the graph on ``trial`` (TrialConfig fields, SI); return the recorded MCAP path.
+
+    ``trial`` keys: speed_m_s, heading_rad, hs_m, tp_s, spreading_s, noise_m, duration_s,
+    rate_hz, seed.  ``bag``: the recording's path (default ``out_dir/demo_graph.mcap``);
+    node logs go to ``out_dir/logs``.  ``exclude_regex``: topics the recorder leaves out.
+    """
     out_dir = Path(out_dir)
-    bag = out_dir / "demo_graph.mcap"
+    bag = Path(bag) if bag is not None else out_dir / "demo_graph.mcap"
+    bag.parent.mkdir(parents=True, exist_ok=True)
     for old in (bag, Path(str(bag) + ".tmp")):
         if old.exists():
             old.unlink()
@@ -73,7 +79,8 @@ def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
     heading_deg = math.degrees(trial["heading_rad"])
     sim_time = _params(use_sim_time=True)
     try:
-        start("recorder", *sim_time, *_params(output_file=str(bag)))
+        start("recorder", *sim_time, *_params(output_file=str(bag)),
+              *(_params(exclude_regex=exclude_regex) if exclude_regex else []))
         start("wave_sensor", *sim_time)
         start("predictor", "--params-file", str(share / "config" / "predictor.yaml"), *sim_time,
               *_params(method="hybrid", speed_m_s=trial["speed_m_s"], heading_deg=heading_deg))
@@ -84,7 +91,10 @@ def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
             hs_m=trial["hs_m"], tp_s=trial["tp_s"], spreading_s=trial["spreading_s"],
             noise_m=trial["noise_m"], duration_s=trial["duration_s"], rate_hz=trial["rate_hz"],
             seed=trial["seed"], time_scale=time_scale, publish_clock=True,
-            wait_for_subscribers=1, linger_s=2.0))
+            # wave_sensor and recorder on /wave_sensor/range: the recorder discovers the
+            # simulator's topics only once they exist, so without it the first seconds of the
+            # trial would go unrecorded
+            wait_for_subscribers=2, linger_s=2.0))
         log(f"graph running: {trial['duration_s']:g} s trial at {time_scale:g}x "
             f"(logs in {logs})")
         rc = procs["sea_simulator"].wait(timeout=trial["duration_s"] / time_scale * 3 + 60)

@@ -1,0 +1,242 @@
+"""bags/: every file readable by independent libraries, described by its metadata, and the
+accuracy bags/README.md states is what ``ship-motion-predictor evaluate`` computes on it.
+
+* ``rosbags`` (rosbags.highlevel.AnyReader, an independent reader): every message of every file
+  decoded; every connection has its ROS type and ``offered_qos_profiles``; per-topic counts as
+  in the MCAP summary; decoded /wave_height values equal ours.
+* ``mcap`` (the reference reader) and ``mcap_ros2`` (its ROS 2 decoder): profile ros2, ros2msg
+  schemas, cdr channels with ``offered_qos_profiles`` and ``topic_type_hash``, zstd chunks, the
+  ``rosbag2`` metadata record consistent with the content; ``rosbag2_mcap.info`` agrees.
+* Simulated bags: the ``ship_motion_predictor.trial`` record rebuilds the recorded sea (pitch
+  and true probe elevation to 1e-9), matches the README's conditions, and the bag holds about
+  10 minutes of valid predictions after the driver's warm-up.
+* README accuracy tables parsed and recomputed: ``evaluate --json`` (no flags: the conditions
+  come from the bag) per method and horizon, ``score_recorded_predictions`` for the live
+  /predicted_pitch, ``evaluate-waves`` for the Spotter record -- all within 6e-5 (the README
+  rounds to 4 decimals), sizes within 0.005 MB, durations within 1 s.
+"""
+
+import contextlib
+import io
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ship_motion_predictor import bag_io, cli
+from ship_motion_predictor import rosbag2_mcap as rb
+from ship_motion_predictor.evaluation import score_recorded_predictions
+
+REPO = Path(__file__).resolve().parents[1]
+BAGS = REPO / "bags"
+README = BAGS / "README.md"
+FILES = sorted(BAGS.glob("*.mcap"))
+SIM = [p for p in FILES if p.name.startswith("carrier_")]
+EXPECTED = {"carrier_ss5_20kn_head.mcap", "carrier_ss5_30kn_head.mcap",
+            "carrier_ss6_20kn_head.mcap", "carrier_ss6_30kn_head.mcap",
+            "carrier_ss6_20kn_bow45.mcap", "carrier_ss6_20kn_short_crested_s2.mcap",
+            "spotter1945_clallam_bay_2021.mcap"}
+ROUND = 6e-5
+ids = [p.stem for p in FILES]
+
+
+def _tables():
+    """Every markdown table of the README: list of (header cells, rows of cells)."""
+    tables, cur = [], None
+    for ln in README.read_text().splitlines():
+        if ln.startswith("|"):
+            cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+            if cur is None:
+                cur = (cells, [])
+                tables.append(cur)
+            elif not all(set(c) <= {"-", ":"} for c in cells):
+                cur[1].append(cells)
+        else:
+            cur = None
+    return tables
+
+
+def _rows(first_cols, name):
+    """Rows (as header -> cell dicts) of the tables whose header starts with first_cols."""
+    out = []
+    for header, rows in _tables():
+        if header[:len(first_cols)] == first_cols:
+            out += [dict(zip(header, r)) for r in rows if r[0] == f"`{name}`"]
+    return out
+
+
+def _cli_json(*argv):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert cli.main(list(argv)) == 0
+    return json.loads(buf.getvalue())
+
+
+def test_folder_holds_the_trials_listed_and_stays_small():
+    assert {p.name for p in FILES} == EXPECTED
+    listed = {r[0].strip("`") for h, rows in _tables() if h[:2] == ["file", "conditions"]
+              for r in rows}
+    assert listed == EXPECTED
+    total = sum(p.stat().st_size for p in BAGS.rglob("*") if p.is_file())
+    assert total < 40e6, total
+    assert "Simplified BSD 2-Clause" in README.read_text()
+    assert "Battelle Memorial Institute" in README.read_text()
+
+
+@pytest.mark.parametrize("path", FILES, ids=ids)
+def test_rosbags_reads_every_message(path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    summary = rb.info(path)
+    counts = {t["name"]: t["message_count"] for t in summary["topics"]}
+    got = dict.fromkeys(counts, 0)
+    waves = []
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic for c in reader.connections} == set(counts)
+        for con in reader.connections:
+            assert re.fullmatch(r"\w+/msg/\w+", con.msgtype), con.msgtype
+            qos = con.ext.offered_qos_profiles
+            assert qos, f"{con.topic}: no offered_qos_profiles"
+            assert all(q.reliability.name in ("RELIABLE", "BEST_EFFORT") for q in qos)
+        for con, _t, raw in reader.messages():
+            msg = reader.deserialize(raw, con.msgtype)
+            got[con.topic] += 1
+            if con.topic == "/wave_height":
+                waves.append((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                              msg.point.z))
+    assert got == counts
+    assert sum(got.values()) == summary["message_count"] > 0
+    t, z = bag_io.read_wave_height(path)
+    assert np.array_equal(np.array(waves), np.column_stack([t, z]))
+
+
+@pytest.mark.parametrize("path", FILES, ids=ids)
+def test_mcap_reads_every_file_and_our_info_agrees(path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    info = rb.info(path)
+    assert info["is_ros2"] and info["profile"] == "ros2" and info["compression"] == ["zstd"]
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "ros2"
+        stats = summary.statistics
+        assert stats.message_count == info["message_count"]
+        for cid, ch in summary.channels.items():
+            assert ch.message_encoding == "cdr"
+            assert summary.schemas[ch.schema_id].encoding == "ros2msg"
+            assert rb.parse_qos_yaml(ch.metadata["offered_qos_profiles"])
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+        per_topic = {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()}
+        assert per_topic == {t["name"]: t["message_count"] for t in info["topics"]
+                             if t["message_count"]}
+        md = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        ros2 = yaml.safe_load(md["rosbag2"]["serialized_metadata"])["rosbag2_bagfile_information"]
+        assert ros2["message_count"] == stats.message_count
+        assert {t["topic_metadata"]["name"]: t["message_count"]
+                for t in ros2["topics_with_message_count"]} == \
+            {t["name"]: t["message_count"] for t in info["topics"]}
+        # decode the first messages of every topic with mcap_ros2 (rosbags decodes them all)
+        seen = {}
+        for _s, ch, _m, dec in reader.iter_decoded_messages(log_time_order=False):
+            seen[ch.topic] = seen.get(ch.topic, 0) + 1
+            if len(seen) == len(per_topic) and min(seen.values()) >= 20:
+                break
+            assert dec is not None
+        assert set(seen) == set(per_topic)
+        # every message readable, in log-time order
+        times = [m.log_time for _s, _c, m in reader.iter_messages(log_time_order=True)]
+        assert len(times) == stats.message_count and times == sorted(times)
+    wave_meta = {"spotter1945_clallam_bay_2021.mcap": bag_io.WAVE_RECORD_METADATA_NAME}
+    assert wave_meta.get(path.name, bag_io.TRIAL_METADATA_NAME) in info["metadata_records"]
+
+
+@pytest.mark.parametrize("path", SIM, ids=[p.stem for p in SIM])
+def test_trial_metadata_rebuilds_the_recorded_sea(path):
+    from ship_motion_predictor.simulator import SeaTrial, TrialConfig
+    from ship_motion_predictor.units import m_s_to_knots
+
+    meta = bag_io.read_metadata(path)
+    cfg = TrialConfig(speed_m_s=float(meta["speed_m_s"]), heading_rad=float(meta["heading_rad"]),
+                      hs_m=float(meta["hs_m"]), tp_s=float(meta["tp_s"]),
+                      spectrum=meta["spectrum"], gamma=float(meta["gamma"]),
+                      spreading_s=float(meta["spreading_s"]), noise_m=float(meta["noise_m"]),
+                      duration_s=float(meta["duration_s"]), rate_hz=float(meta["rate_hz"]),
+                      seed=int(meta["seed"]), n_components=int(meta["n_components"]),
+                      mount_height_m=float(meta["mount_height_m"]),
+                      start_stamp_ns=int(meta["start_stamp_ns"]))
+    sea = SeaTrial(cfg)
+    assert float(meta["probe_x_m"]) == sea.probe_x_m
+    t0 = cfg.start_stamp_ns * 1e-9
+    for topic, key, reader in (("/ship/imu", "pitch", bag_io.read_pitch),
+                               ("/sim/wave_height_true", "eta_probe_true",
+                                lambda p, topic: bag_io.read_point_z(p, topic))):
+        t, v = reader(path, topic=topic)
+        n = np.rint((t - t0) * cfg.rate_hz)
+        assert np.all(np.abs((t - t0) * cfg.rate_hz - n) < 1e-3)  # on the trial's grid
+        assert np.max(np.abs(sea.sample(n / cfg.rate_hz)[key] - v)) < 1e-9, topic
+        assert t.size >= 0.99 * cfg.duration_s * cfg.rate_hz  # (almost) nothing lost
+    # the README's conditions are the metadata's
+    row = _rows(["file", "conditions"], path.name)[0]["conditions"]
+    assert f"Hs {cfg.hs_m:g} m" in row and f"Tp {cfg.tp_s:g} s" in row
+    assert f"{m_s_to_knots(cfg.speed_m_s):.0f} kn" in row
+    deg = math.degrees(cfg.heading_rad)
+    assert ("head seas" in row) if deg == 0 else (f"{deg:g} deg bow seas" in row)
+    assert ("long-crested" in row) if cfg.spreading_s == 0 else (f"s = {cfg.spreading_s:g}" in row)
+    assert f"{100 * cfg.noise_m:g} cm probe noise" in row
+    # about 10 minutes of valid live predictions after the driver's warm-up
+    t_w, _ = bag_io.read_wave_height(path)
+    assert 200.0 < t_w[0] - t0 < 230.0
+    preds = bag_io.read_topic(path, "/predicted_pitch")
+    assert len(preds) >= 0.95 * 10 * 600
+    first = preds[0][1].header.stamp
+    assert first.sec + 1e-9 * first.nanosec - 6.0 >= t_w[0] + 36.0 - 0.2
+
+
+@pytest.mark.parametrize("path", FILES, ids=ids)
+def test_readme_states_what_evaluate_computes(path):
+    info = rb.info(path)
+    row = _rows(["file", "conditions"], path.name)[0]
+    assert float(row["size"].split()[0]) == pytest.approx(path.stat().st_size / 1e6, abs=0.005)
+    dur = row["duration"].split()
+    stated = float(dur[0]) * (3600 if dur[1] == "h" else 1)
+    assert stated == pytest.approx(info["duration_s"], abs=1.0 if dur[1] == "s" else 180)
+    for t in info["topics"]:
+        assert f"`{t['name']}` ({t['message_count']})" in row["topics (messages)"]
+    if path in SIM:
+        rows = _rows(["file", "method"], path.name)
+        assert {r["method"] for r in rows} == {"kernel", "hybrid"}
+        for r in rows:
+            horizons = [k for k in r if k.endswith(" s")]
+            stated = [float(r[k]) for k in horizons]
+            res = _cli_json("evaluate", str(path), "--method", r["method"], "--horizons",
+                            ",".join(k[:-2] for k in horizons), "--json")
+            assert res["horizons_s"] == [float(k[:-2]) for k in horizons]
+            assert res["relative_rms_error"] == pytest.approx(stated, abs=ROUND), r["method"]
+        live_row = _rows(["file", "live /predicted_pitch rel. rms (6 s)"], path.name)[0]
+        live = score_recorded_predictions(path)
+        assert live["relative_rms_error"] == pytest.approx(
+            float(live_row["live /predicted_pitch rel. rms (6 s)"]), abs=ROUND)
+        assert live["samples"] == int(live_row["predictions"])
+        for key, col in (("coverage_1sigma", "inside 1 sigma"), ("coverage_2sigma",
+                                                                  "inside 2 sigma")):
+            assert 100 * live[key] == pytest.approx(float(live_row[col].split()[0]), abs=0.051)
+    else:
+        rows = _rows(["file", "forecast"], path.name)
+        assert {r["forecast"] for r in rows} == {"kalman_ar", "persistence"}
+        horizons = [k for k in rows[0] if k.endswith(" s")]
+        res = _cli_json("evaluate-waves", str(path), "--horizons",
+                        ",".join(k[:-2] for k in horizons), "--json")
+        for r in rows:
+            key = ("relative_rms_error" if r["forecast"] == "kalman_ar"
+                   else "persistence_relative_rms_error")
+            assert res[key] == pytest.approx([float(r[k]) for k in horizons], abs=ROUND)
+        # the real record keeps its gaps (no samples invented)
+        t, _ = bag_io.read_wave_height(path)
+        assert np.sum(np.diff(t) > 1.0) >= 5

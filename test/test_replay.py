@@ -1,0 +1,171 @@
+"""Each simulated bag in bags/ replayed through ``player`` -> ``predictor`` on sim time.
+
+The player publishes /clock and only /wave_height and /ship/imu (topic selection: the bag's own
+recorded /predicted_pitch must not collide with the live one); the predictor runs with
+``use_sim_time`` and the bag's trial conditions (speed and heading from its
+``ship_motion_predictor.trial`` metadata), hybrid, 6 s ahead, as when the bag was recorded.
+
+* ``carrier_ss6_20kn_head.mcap`` is replayed whole (from its first /wave_height sample, ~10.4
+  min of bag time); the other bags from ``PARTIAL_S`` before their end (every bag goes through
+  the player; a partial replay is a fresh start of the predictor mid-trial, so it also checks
+  the refill).
+* Nothing is lost: the predictor received every /wave_height message the player sent (its
+  diagnostics counter), and the test received one prediction per valid grid instant.
+* Same numbers: every received prediction equals the offline streaming engine on the same
+  samples (abs 1e-9 rad); its std agrees with the engine fed the bag's pitch in stamp order
+  (``evaluate``'s online pitch) to 2 % (the model-error term depends on the exact interleaving
+  of /ship/imu and /wave_height arrivals, which DDS does not fix).
+* Same accuracy: the relative rms error of the received predictions, scored with
+  ``evaluate``'s rule, equals ``evaluate`` on the same samples within 1e-6 (the node snaps
+  on-grid stamps, the offline path interpolates them: differences ~1e-9); for the whole-bag
+  replay it also equals ``ship-motion-predictor evaluate BAG --method hybrid`` on the bag and
+  the figure bags/README.md states (within 1e-4: the README rounds to 4 decimals).
+
+Rate: ``RATE`` x real time, which benchmarks/replay.py found lossless on this machine with
+margin (it found loss-free replay up to 50x; see bags/README.md).
+"""
+
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
+
+from ship_motion_predictor import bag_io  # noqa: E402
+from ship_motion_predictor import rosbag2_mcap as rb  # noqa: E402
+from ship_motion_predictor.evaluation import (evaluate, evaluate_bag,  # noqa: E402
+                                              stream_predictions)
+from ship_motion_predictor.kernel import pitch_kernel  # noqa: E402
+from ship_motion_predictor.nodes.predictor import snap_to_grid  # noqa: E402
+from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
+from ship_motion_predictor.transfer_function import load_transfer_function  # noqa: E402
+
+from test_predictor_node import RosProbe, pitch_of, stamp_of, wait_until  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+BAGS = REPO / "bags"
+SIM_BAGS = sorted(BAGS.glob("carrier_*.mcap"))
+FULL = "carrier_ss6_20kn_head.mcap"
+RATE = 20.0
+PARTIAL_S = 120.0  # bag seconds replayed (from the end) for the other bags
+H = 6.0
+DT = 0.1
+
+
+@pytest.fixture
+def probe(ros_env):
+    p = RosProbe("replay_probe")
+    yield p
+    p.close()
+
+
+def _conditions(path):
+    meta = bag_io.read_metadata(path)
+    assert meta, f"{path.name} has no trial metadata"
+    tf = load_transfer_function(meta.get("ship") or "forrestal", meta.get("rao_path") or None)
+    return tf, float(meta["speed_m_s"]), float(meta["heading_rad"]), float(meta["probe_x_m"])
+
+
+def _readme_hybrid_6s(name):
+    """The hybrid 6 s relative rms error bags/README.md states for ``name``."""
+    text = (BAGS / "README.md").read_text()
+    header = next(ln for ln in text.splitlines() if ln.startswith("| file | method |"))
+    cols = [c.strip() for c in header.strip("|").split("|")]
+    for ln in text.splitlines():
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        if len(cells) == len(cols) and cells[0] == f"`{name}`" and cells[1] == "hybrid":
+            return float(cells[cols.index("6 s")])
+    raise AssertionError(f"bags/README.md states no hybrid accuracy for {name}")
+
+
+def _score(pred_stamps, pred, t_start, t_pitch, pitch):
+    """``evaluation.score``'s rule at horizon H on predictions stamped t + H."""
+    data_t = pred_stamps - H
+    ok = ((data_t >= t_start + StreamingConfig().effective_length_s + H - 1e-9)
+          & (pred_stamps >= t_pitch[0]) & (pred_stamps <= t_pitch[-1]))
+    truth = np.interp(pred_stamps[ok], t_pitch, pitch)
+    return float(np.sqrt(np.mean((pred[ok] - truth) ** 2)) / np.sqrt(np.mean(truth ** 2))), \
+        int(ok.sum())
+
+
+@pytest.mark.skipif(not SIM_BAGS, reason="bags/ holds no simulated trial")
+@pytest.mark.parametrize("bag", SIM_BAGS, ids=[p.stem for p in SIM_BAGS])
+def test_replay_through_predictor_matches_evaluate(bag, start_node, probe):
+    tf, speed, heading, probe_x = _conditions(bag)
+    waves = bag_io.read_topic(bag, "/wave_height")
+    with rb.open_bag(bag) as b:
+        start_ns = b.start_time
+    full = bag.name == FULL
+    first_ns = waves[0][0] if full else waves[-1][0] - int(PARTIAL_S * 1e9)
+    offset_s = max(0.0, (first_ns - start_ns) / 1e9 - 0.5)
+    bag_t0 = start_ns + int(offset_s * 1e9)  # the player's first log time
+    sent = [(stamp_of(m), m.point.z) for lt, m in waves if lt >= bag_t0]
+    assert len(sent) > 10 * (PARTIAL_S - 5)
+
+    poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch",
+                          transform=lambda m: (stamp_of(m), pitch_of(m),
+                                               math.sqrt(m.pose.covariance[28])))
+    diags = probe.diagnostics("predictor")
+    pred = start_node("predictor", "--ros-args", "-p", "use_sim_time:=true",
+                      "-p", f"speed_m_s:={speed!r}",
+                      "-p", f"heading_deg:={math.degrees(heading)!r}",
+                      "-p", f"probe_x_m:={probe_x!r}", "-p", "method:=hybrid",
+                      "-p", f"horizon_s:={H}", "-p", "publish_trajectory:=false",
+                      "-p", "input_queue_depth:=1000")
+    wait_until(lambda: diags, 30.0, "predictor up")
+    span_s = (waves[-1][0] - bag_t0) / 1e9
+    t_wall = time.monotonic()
+    player = start_node("player", "--ros-args", "-p", f"bag_file:={bag}",
+                        "-p", "topics:=[/wave_height,/ship/imu]", "-p", f"rate:={RATE}",
+                        "-p", f"start_offset_s:={offset_s!r}", "-p", "publish_clock:=true",
+                        "-p", "wait_for_subscribers:=1", "-p", "wait_timeout_s:=20.0")
+    assert player.proc.wait(span_s / RATE + 60) == 0, player.output()
+    wall = time.monotonic() - t_wall
+    assert "done: " in player.output()
+    wait_until(lambda: diags and int(diags[-1][3]["received"]) >= len(sent), 15.0,
+               f"the predictor to receive all {len(sent)} /wave_height messages "
+               f"(has {diags[-1][3]['received'] if diags else '?'})")
+    assert int(diags[-1][3]["received"]) == len(sent)
+    assert pred.proc.poll() is None, pred.output()
+
+    # the offline engine on the same samples, fed the bag's pitch in stamp order
+    t_pitch, pitch = bag_io.read_pitch(bag)
+    t_s, eta = np.array(sent).T
+    kernel = pitch_kernel(tf, speed, heading, probe_x)
+    cfg = StreamingConfig(method="hybrid", horizon_s=H)
+    win = t_pitch >= t_s[0] - 1.0
+    stamps, traj, stds, valid, _ = stream_predictions(
+        np.array([snap_to_grid(x, DT) for x in t_s]), eta, kernel, cfg, t_pitch[win], pitch[win])
+    h = int(round(H / DT))
+    expected = {round(s + H, 4): (traj[i, h], stds[i, h]) for i, s in enumerate(stamps)
+                if valid[i]}
+    wait_until(lambda: len(poses) >= len(expected), 10.0,
+               f"{len(expected)} predictions (have {len(poses)})")
+    got = {round(p[1][0], 4): p[1][1:] for p in poses}
+    assert len(got) == len(poses) == len(expected)
+    assert set(got) == set(expected)
+    mean_err = max(abs(got[k][0] - expected[k][0]) for k in got)
+    std_rel = max(abs(got[k][1] / expected[k][1] - 1.0) for k in got)
+    assert mean_err <= 1e-9, mean_err
+    assert std_rel <= 0.02, std_rel
+
+    # accuracy of what the predictor published, scored as evaluate scores
+    ks = np.array(sorted(got))
+    live, n = _score(ks, np.array([got[k][0] for k in ks]), t_s[0], t_pitch, pitch)
+    ref = evaluate(t_s, eta, t_pitch[win], pitch[win], kernel, cfg, horizons_s=[H])
+    assert n == ref["samples"][0] > 100
+    assert live == pytest.approx(ref["relative_rms_error"][0], abs=1e-6)
+    print(f"{bag.name}: replayed {span_s:.0f} s of bag time at {RATE:g}x in {wall:.1f} s wall, "
+          f"{len(sent)} /wave_height -> {len(got)} predictions, rel. rms error {live:.4f} at "
+          f"{H:g} s (offline {ref['relative_rms_error'][0]:.4f}); max |mean diff| "
+          f"{mean_err:.1e} rad, max std rel diff {std_rel:.1e}")
+    if full:
+        whole = evaluate_bag(bag, tf, speed, heading, probe_x, method="hybrid", horizons_s=[H])
+        assert live == pytest.approx(whole["relative_rms_error"][0], abs=1e-6)
+        assert live == pytest.approx(_readme_hybrid_6s(bag.name), abs=1e-4)
