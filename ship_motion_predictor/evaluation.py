@@ -74,6 +74,9 @@ def batch_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | N
     """Vectorised path (no input hygiene: the record must be clean and increasing).
 
     Returns (stamps, trajectories, valid) on the same grid as :func:`stream_predictions`.
+    The wave model follows the engine's schedule: each periodic refit is fitted on the
+    record up to the grid sample it falls due at (k) and used from grid sample
+    k + ``background_delay_s`` / dt on, as the engine applies its background jobs.
     """
     config = config or StreamingConfig()
     t_wave = np.asarray(t_wave, float)
@@ -85,7 +88,7 @@ def batch_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | N
     g = np.interp(stamps, t_wave, eta)
     fc = KalmanWaveForecaster(dt, config.wave,
                               n_cov=int(round(config.max_horizon_s / dt))
-                              + int(round(config.noncausal_span_s / dt)))
+                              + int(round(config.noncausal_span_s / dt)), defer_refits=True)
     plan = build_plan(kernel, config, fc.n_fine)
     n_taps = plan.w_rev.shape[1]
     n = g.size
@@ -95,9 +98,18 @@ def batch_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | N
         traj[n_taps - 1:] = sliding_window_view(g, n_taps) @ plan.w_rev.T
         valid[n_taps - 1:] = True
     if plan.method == "hybrid":
+        # the engine's schedule: a refit due after the step at grid sample k is fitted on the
+        # samples up to k and installed before the step at k + D (the first fit inline)
+        delay = max(1, int(round(config.background_delay_s / dt)))
+        pending = []  # (install at k, model)
         gains = {}
         for k in range(n):
+            while pending and pending[0][0] <= k:
+                fc.install(pending.pop(0)[1])
             fc.step(g[k], lambda m, k=k: g[max(0, k - m + 1):k + 1])
+            if fc.refit_due:
+                pending.append((k + delay, fc.fit(g[max(0, k - fc.fit_samples + 1):k + 1])))
+                fc.refit_started()
             if not fc.ready:
                 valid[k] = False
                 continue

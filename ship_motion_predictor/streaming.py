@@ -45,6 +45,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -63,7 +64,8 @@ COUNTER_NAMES = (
     "received", "accepted", "nan", "inf", "bad_stamp", "out_of_range", "spike_rate",
     "backwards", "repeated", "gaps_bridged", "samples_bridged", "long_gaps", "rate_changes",
     "grid_samples", "predictions", "invalid_predictions", "reconfigurations",
-    "spike", "spike_resets", "pitch_received", "pitch_rejected", "pitch_scored",
+    "spike", "spike_resets", "pitch_received", "pitch_rejected", "pitch_scored", "pitch_late",
+    "background_jobs", "background_waits", "inline_derivations",
 )
 
 
@@ -98,6 +100,9 @@ class StreamingConfig:
     #: hybrid: also apply the non-causal part K(-noncausal_span_s < s < 0) (dropped by Eq. 35)
     #: to the wave forecast, i.e. the issue's sum over all s < T; off = the causal kernel
     forecast_noncausal: bool = False
+    #: D: periodic heavy work (AR refit, statistics, spike reference, derived matrices) started
+    #: at grid sample k is applied at grid sample k + D (>= 1 grid step), whichever runner
+    background_delay_s: float = 1.0
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -108,6 +113,8 @@ class StreamingConfig:
             raise ValueError(f"horizon {self.horizon_s} s outside [0, {self.max_horizon_s}] s")
         if self.spike_mad_factor < 0 or self.residual_time_constant_s <= 0:
             raise ValueError("spike_mad_factor must be >= 0, residual_time_constant_s > 0")
+        if not self.background_delay_s >= 0:
+            raise ValueError("background_delay_s must be >= 0 s")
 
 
 @dataclass
@@ -216,29 +223,200 @@ def prediction_variance(plan: Plan, acov: np.ndarray, noise_var: float,
     return var
 
 
+@dataclass
+class Derived:
+    """The matrices the data path applies: one plan x one wave model x one set of statistics."""
+
+    plan: Plan
+    model: object  #: wave model the forecast term uses (None: ``kernel`` or none yet)
+    stats: tuple  #: (autocovariance, noise variance) the variance was computed from
+    C: np.ndarray | None  #: (n_h, p) = w_fore @ model.gain
+    std: np.ndarray  #: (n_h,) analytic std, rad
+    var: np.ndarray  #: (n_h,) analytic variance, rad^2
+
+
+def derive(plan: Plan, model, stats: tuple, config: StreamingConfig) -> Derived:
+    """Combine a plan with a wave model and statistics (pure)."""
+    C = plan.w_fore @ model.gain if model is not None else None
+    var = prediction_variance(plan, stats[0], stats[1],
+                              model.error_cov if model is not None else None, config)
+    return Derived(plan, model, stats, C, np.sqrt(var), var)
+
+
+def record_statistics(data: np.ndarray, max_lag: int, dt: float, band_hz: float) -> tuple:
+    """(autocovariance r[0..max_lag], probe noise variance) of a grid record (pure)."""
+    return autocovariance(data, max_lag), noise_floor_variance(data, dt, band_hz)
+
+
+def spike_reference(data: np.ndarray, min_scale_m: float) -> tuple[float, float]:
+    """(median, robust std = 1.4826 MAD) of clean grid data, m (pure)."""
+    data = data[::max(1, data.size // 600)]  # <= ~1200 values: the median/MAD stay robust
+    med = float(np.median(data))
+    mad = float(np.median(np.abs(data - med)))
+    return med, max(1.4826 * mad, min_scale_m)
+
+
+@dataclass
+class BackgroundJob:
+    """Snapshot of what the periodic heavy work needs, taken at one grid sample.
+
+    ``data`` is a copy of the newest grid samples (oldest first); the job is a pure function of
+    this snapshot (:func:`run_background_job`), so where and when it runs does not matter as
+    long as its result is applied at the same grid sample.
+    """
+
+    data: np.ndarray
+    plan: Plan
+    config: StreamingConfig
+    model: object  #: current wave model (for the derived matrices when not refitting)
+    stats: tuple | None  #: current statistics (when not refreshing them)
+    fit: Callable | None = None  #: wave-model fit of the last ``fit_n`` samples (refit due)
+    fit_n: int = 0
+    stats_n: int = 0  #: > 0: refresh the statistics on the last ``stats_n`` samples
+    stats_lag: int = 0
+    spike_n: int = 0  #: > 0: refresh the spike reference on the last ``spike_n`` samples
+
+
+@dataclass
+class BackgroundResult:
+    model: object = None
+    stats: tuple | None = None
+    spike: tuple | None = None
+    derived: Derived | None = None
+
+
+def run_background_job(job: BackgroundJob) -> BackgroundResult:
+    """The heavy work of one grid sample: AR refit, statistics, spike reference, and the
+    derived matrices of the resulting (model, statistics) for the job's plan."""
+    c = job.config
+    out = BackgroundResult()
+    if job.spike_n > 0:
+        out.spike = spike_reference(job.data[-job.spike_n:], c.spike_min_scale_m)
+    if job.fit is not None:
+        out.model = job.fit(job.data[-job.fit_n:])
+    if job.stats_n > 0:
+        out.stats = record_statistics(job.data[-job.stats_n:], job.stats_lag, c.grid_dt_s,
+                                      c.wave.noise_band_hz)
+    if out.model is not None or out.stats is not None:
+        model = out.model if out.model is not None else job.model
+        stats = out.stats if out.stats is not None else job.stats
+        if stats is not None:
+            out.derived = derive(job.plan, model if job.plan.method == "hybrid" else None,
+                                 stats, c)
+    return out
+
+
+class SynchronousRunner:
+    """Runs each background job at once in the calling thread (offline, tests, evaluation).
+
+    ``submit(fn, *args)`` returns a completed :class:`concurrent.futures.Future`.
+    """
+
+    def submit(self, fn, *args) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 -- re-raised where the result is applied
+            fut.set_exception(exc)
+        return fut
+
+    def release(self) -> None:
+        """Nothing held (interface of :class:`ThreadedRunner`)."""
+
+    def shutdown(self) -> None:
+        pass
+
+
+class _HeldJob:
+    """A job of a :class:`ThreadedRunner`; started by ``release()`` (or when its result is
+    needed), then a Future of the worker thread."""
+
+    __slots__ = ("runner", "fn", "args", "future")
+
+    def __init__(self, runner, fn, args):
+        self.runner, self.fn, self.args, self.future = runner, fn, args, None
+
+    def done(self) -> bool:
+        return self.future is not None and self.future.done()
+
+    def result(self):
+        if self.future is None:
+            self.runner.release()
+        return self.future.result()
+
+
+class ThreadedRunner:
+    """Runs background jobs in one worker thread (``ThreadPoolExecutor(max_workers=1)``).
+
+    With ``hold`` (the node's choice) a submitted job waits until :meth:`release`, which the
+    node calls after it has published the sample's predictions, so the worker never competes
+    with the data path for the GIL while a sample is being handled; at 10 Hz the worker then
+    has the ~100 ms until the next sample.  Jobs start in submission order.  The engine takes
+    each result at its grid sample k + D, waiting only if it is not done yet
+    (``counters['background_waits']``).  Not thread-safe: submit/release from one thread.
+    """
+
+    def __init__(self, hold: bool = True):
+        self.hold = hold
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="engine-background")
+        self._held: deque = deque()
+
+    def submit(self, fn, *args) -> _HeldJob:
+        job = _HeldJob(self, fn, args)
+        self._held.append(job)
+        if not self.hold:
+            self.release()
+        return job
+
+    def release(self) -> None:
+        while self._held:
+            job = self._held.popleft()
+            job.future = self._pool.submit(job.fn, *job.args)
+
+    def shutdown(self, wait: bool = True) -> None:
+        self.release()
+        self._pool.shutdown(wait=wait)
+
+
 class StreamingPredictor:
     """Sample-by-sample pitch predictor; ``push(stamp_s, eta_m)`` -> list of :class:`Prediction`.
 
     ``kernel`` is a :class:`~.kernel.PitchKernel` (or any callable K(t), rad/m/s).  Memory is
     fixed at construction (a ring buffer of max(tau_e, fit window, statistics window) samples).
+
+    Periodic heavy work (AR refit of the wave model, statistics, spike reference and the
+    derived matrices) is a :class:`BackgroundJob` snapshot taken at grid sample k and applied
+    at grid sample k + D (``background_delay_s``); ``runner`` executes it:
+    :class:`SynchronousRunner` (default) or :class:`ThreadedRunner` (the node).  The numbers
+    do not depend on the runner.  The first wave model and statistics after a start or a long
+    gap are computed inline (they gate the first valid prediction).
     """
 
-    def __init__(self, kernel: Callable, config: StreamingConfig | None = None):
+    def __init__(self, kernel: Callable, config: StreamingConfig | None = None, runner=None):
         self.config = config or StreamingConfig()
         c = self.config
+        self.runner = runner if runner is not None else SynchronousRunner()
         self.dt = c.grid_dt_s
         self.n_taps = int(round(c.effective_length_s / self.dt))
         self.n_h = int(round(c.max_horizon_s / self.dt)) + 1
         n_cov = self.n_h - 1 + int(round(c.noncausal_span_s / self.dt))
-        self.forecaster = KalmanWaveForecaster(self.dt, c.wave, n_cov=n_cov)
+        self.forecaster = KalmanWaveForecaster(self.dt, c.wave, n_cov=n_cov, defer_refits=True)
         self.stats_samples = max(int(round(c.wave.fit_window_s / self.dt)), self.n_taps)
         self.capacity = max(self.n_taps, self.forecaster.history_needed, self.stats_samples)
         self._ring = np.zeros(2 * self.capacity)
         self._stats_every = max(1, int(round(c.stats_interval_s / self.dt)))
         self.counters = {name: 0 for name in COUNTER_NAMES}
         self._plan = build_plan(kernel, c, self.forecaster.n_fine)
-        self._derived_key = None
+        self._derived: Derived | None = None
         self._stats_version = 0
+        # background jobs: (apply at grid sequence number, handle, epochs at start)
+        self.background_delay = max(1, int(round(c.background_delay_s / self.dt)))
+        self._jobs: deque = deque()
+        self._seq = 0  # grid samples processed (the clock of the background schedule)
+        self._stream_epoch = 0  # +1 at each stream reset (long gap)
+        self._fc_epoch = 0  # +1 at each forecaster reset
+        self._spike_epoch = 0  # +1 when the spike reference is dropped
+        self._spike_pending = False
         # robust spike reference (kept across long gaps: the sea does not change in a gap)
         self._spike_every = max(1, int(round(c.spike_refresh_s / self.dt)))
         self._spike_n = min(self.capacity, max(1, int(round(c.spike_window_s / self.dt))))
@@ -249,10 +427,13 @@ class StreamingPredictor:
         self._spike_run_t0: float | None = None
         # online residuals against the measured pitch (push_pitch)
         self._h_idx = np.arange(self.n_h)
-        self._n_slots = self.n_h + max(0, int(round(c.pitch_max_lag_s / self.dt)))
+        self._pitch_lag = max(0, int(round(c.pitch_max_lag_s / self.dt)))
+        self._n_slots = self.n_h + self._pitch_lag
         self._res_decay = math.exp(-self.dt / c.residual_time_constant_s)
         self._p_last: tuple[float, float] | None = None
         self._p_next_k: int | None = None
+        self._pg_k = np.full(self._n_slots, _NO_SLOT, dtype=np.int64)  # measured pitch on grid
+        self._pg_y = np.zeros(self._n_slots)
         self._reset_residuals()
         self._reset_stream()
 
@@ -267,9 +448,21 @@ class StreamingPredictor:
         self._pos = -1
         self._filled = 0
         self._since_stats = 0
-        self._acov: np.ndarray | None = None
-        self._noise_var = 0.0
+        self._stats: tuple | None = None  # (autocovariance, noise variance)
+        self._stream_epoch += 1  # pending model/statistics jobs describe the old stream
+        self._reset_forecaster()
+
+    def _reset_forecaster(self) -> None:
         self.forecaster.reset()
+        self._fc_epoch += 1
+
+    @property
+    def _acov(self) -> np.ndarray | None:
+        return None if self._stats is None else self._stats[0]
+
+    @property
+    def _noise_var(self) -> float:
+        return 0.0 if self._stats is None else self._stats[1]
 
     @property
     def validity(self) -> str:
@@ -296,15 +489,17 @@ class StreamingPredictor:
 
     def status(self) -> dict:
         hi = self._plan.horizon_index
-        n = int(self._res_n[hi])
+        w, e2, v, y2, c1, n_arr = self._residual_sums(pending=True)
+        n = int(n_arr[hi])
         skill = {"horizon_s": float(self._plan.horizons_s[hi]), "samples": n,
-                 "relative_rms_error": (math.sqrt(self._res_e2[hi] / self._res_y2[hi])
-                                        if n and self._res_y2[hi] > 0 else None)}
+                 "relative_rms_error": (math.sqrt(e2[hi] / y2[hi])
+                                        if n and y2[hi] > 0 else None),
+                 "coverage_1sigma": float(c1[hi] / w[hi]) if n else None}
         return {"validity": self.validity, "method": self.method,
                 "horizon_s": float(self._plan.horizons_s[hi]),
                 "input_interval_s": self._interval, "buffered_s": self._filled * self.dt,
                 "wave_model_refits": self.forecaster.refits, "counters": dict(self.counters),
-                "online_skill": skill}
+                "background_jobs_pending": len(self._jobs), "online_skill": skill}
 
     # ------------------------------------------------ online residuals (pitch)
     def _reset_residuals(self) -> None:
@@ -313,10 +508,20 @@ class StreamingPredictor:
         self._slot_k = np.full(n_s, _NO_SLOT, dtype=np.int64)  # grid index held by each slot
         self._slot_traj = np.zeros((n_s, n_h))  # trajectories of the last n_s predictions
         self._slot_var = np.zeros((n_s, n_h))  # their analytic variances
-        self._res_w = np.zeros(n_h)  # EW sums per horizon: weight, e^2, stated var, theta^2
-        self._res_e2 = np.zeros(n_h)
+        self._slot_sd = np.zeros((n_s, n_h))  # their stated std (as published)
+        # scores not yet folded into the sums, by target instant g (row g % n_s)
+        self._q_g = np.full(n_s, _NO_SLOT, dtype=np.int64)
+        self._q_has = np.zeros((n_s, n_h), dtype=bool)
+        self._q_e2 = np.zeros((n_s, n_h))
+        self._q_v = np.zeros((n_s, n_h))
+        self._q_c = np.zeros((n_s, n_h))
+        self._q_y2 = np.zeros(n_s)
+        self._fold_next: int | None = None  # first target instant not folded yet
+        self._res_w = np.zeros(n_h)  # EW sums per horizon: weight, e^2, stated var, theta^2,
+        self._res_e2 = np.zeros(n_h)  # within-1-sigma
         self._res_v = np.zeros(n_h)
         self._res_y2 = np.zeros(n_h)
+        self._res_c1 = np.zeros(n_h)
         self._res_n = np.zeros(n_h, dtype=np.int64)
         self._model_err = np.zeros(n_h)  # model-error variance term, rad^2
         self._model_err_on = False
@@ -326,8 +531,14 @@ class StreamingPredictor:
 
         The pitch is interpolated linearly onto the grid (not across gaps > ``max_gap_s``);
         each grid instant g it reaches scores the earlier valid predictions made at
-        g - h dt for every horizon h still in memory.  It only affects later stds (the
-        model-error term) and :meth:`online_skill`; predictions never use the pitch.
+        g - h dt for every horizon h still in memory (predictions made later for an instant
+        whose pitch is already known are scored when they are made).  It only affects later
+        stds (the model-error term) and :meth:`online_skill`; predictions never use the pitch.
+
+        Determinism: the scores of target instant g enter the model-error term at grid sample
+        g + ``pitch_max_lag_s`` / dt, in order of g, so the stds do not depend on how the pitch
+        and wave streams interleave as long as the pitch lags the waves by less than
+        ``pitch_max_lag_s`` (later scores are folded in when they come: ``pitch_late``).
         """
         cnt = self.counters
         cnt["pitch_received"] += 1
@@ -356,7 +567,10 @@ class StreamingPredictor:
         return scored
 
     def _score(self, k: int, y: float) -> int:
-        """Score the stored predictions whose target is grid instant k against pitch y."""
+        """Keep pitch y of grid instant k; score the stored predictions whose target it is."""
+        ps = k % self._n_slots
+        self._pg_k[ps] = k
+        self._pg_y[ps] = y
         src = k - self._h_idx
         slots = src % self._n_slots
         ok = self._slot_k[slots] == src
@@ -365,36 +579,112 @@ class StreamingPredictor:
         hh = self._h_idx[ok]
         ss = slots[ok]
         e = self._slot_traj[ss, hh] - y
+        self._record(k, hh, e, self._slot_var[ss, hh], self._slot_sd[ss, hh], y)
+        self.counters["pitch_scored"] += 1
+        return int(hh.size)
+
+    def _record(self, g: int, hh, e, v, sd, y: float) -> None:
+        """Queue the scores (horizons hh) of target instant g for folding at g + lag."""
+        if self._fold_next is not None and g < self._fold_next:  # later than pitch_max_lag_s
+            self.counters["pitch_late"] += 1
+            self._fold_into((self._res_w, self._res_e2, self._res_v, self._res_y2,
+                             self._res_c1, self._res_n), hh, e * e, v,
+                            (np.abs(e) <= sd).astype(float), y * y)
+            self._update_model_error()
+            return
+        r = g % self._n_slots
+        if self._q_g[r] != g:
+            if self._q_g[r] != _NO_SLOT and self._q_has[r].any():  # cannot happen (span)
+                self._fold_rows([r])
+            self._q_g[r] = g
+            self._q_y2[r] = y * y
+        self._q_e2[r, hh] = e * e
+        self._q_v[r, hh] = v
+        self._q_c[r, hh] = np.abs(e) <= sd
+        self._q_has[r, hh] = True
+
+    def _fold_into(self, sums, hh, e2, v, c, y2) -> None:
+        w, se2, sv, sy2, sc, n = sums
         d = self._res_decay
-        self._res_w[hh] = self._res_w[hh] * d + 1.0
-        self._res_e2[hh] = self._res_e2[hh] * d + e * e
-        self._res_v[hh] = self._res_v[hh] * d + self._slot_var[ss, hh]
-        self._res_y2[hh] = self._res_y2[hh] * d + y * y
-        self._res_n[hh] += 1
+        w[hh] = w[hh] * d + 1.0
+        se2[hh] = se2[hh] * d + e2
+        sv[hh] = sv[hh] * d + v
+        sy2[hh] = sy2[hh] * d + y2
+        sc[hh] = sc[hh] * d + c
+        n[hh] += 1
+
+    def _fold_rows(self, rows, sums=None) -> bool:
+        """Fold queued rows (in the given order: increasing target instant) into ``sums``
+        (default: the applied sums, and the rows are cleared)."""
+        apply = sums is None
+        if apply:
+            sums = (self._res_w, self._res_e2, self._res_v, self._res_y2, self._res_c1,
+                    self._res_n)
+        any_ = False
+        for r in rows:
+            hh = np.flatnonzero(self._q_has[r])
+            if hh.size:
+                self._fold_into(sums, hh, self._q_e2[r, hh], self._q_v[r, hh],
+                                self._q_c[r, hh], self._q_y2[r])
+                any_ = True
+            if apply:
+                self._q_has[r] = False
+                self._q_g[r] = _NO_SLOT
+        return any_
+
+    def _fold(self, k: int) -> None:
+        """Grid sample k: fold the scores of target instants <= k - lag, in order."""
+        bound = k - self._pitch_lag
+        lo = self._fold_next if self._fold_next is not None else bound
+        if bound < lo:
+            return
+        n_s = self._n_slots
+        if bound - lo < n_s:
+            rows = [g % n_s for g in range(lo, bound + 1) if self._q_g[g % n_s] == g]
+        else:  # after a jump of the grid (long gap)
+            sel = np.flatnonzero((self._q_g >= lo) & (self._q_g <= bound))
+            rows = sel[np.argsort(self._q_g[sel])].tolist()
+        self._fold_next = bound + 1
+        if rows and self._fold_rows(rows):
+            self._update_model_error()
+
+    def _update_model_error(self) -> None:
         ready = self._res_n >= self.config.residual_min_samples
         if ready.any():
             w = np.where(ready, self._res_w, 1.0)
             self._model_err = np.where(ready, np.maximum((self._res_e2 - self._res_v) / w,
                                                          0.0), 0.0)
             self._model_err_on = True
-        self.counters["pitch_scored"] += 1
-        return int(hh.size)
+
+    def _residual_sums(self, pending: bool = True):
+        """(weight, e^2, stated var, theta^2, within 1 sigma, count) per horizon; with
+        ``pending`` including the scores not yet folded into the model-error term."""
+        sums = tuple(a.copy() for a in (self._res_w, self._res_e2, self._res_v, self._res_y2,
+                                        self._res_c1, self._res_n))
+        if pending:
+            sel = np.flatnonzero(self._q_g != _NO_SLOT)
+            if sel.size:
+                self._fold_rows(sel[np.argsort(self._q_g[sel])].tolist(), sums)
+        return sums
 
     def online_skill(self) -> dict:
         """Running (EW) scores per horizon from :meth:`push_pitch`; NaN where none yet.
 
         ``relative_rms_error`` = sqrt(E_w[e^2] / E_w[theta^2]) (Kaplan's measure, online),
         ``rms_error_rad``, ``stated_std_rad`` (rms of the analytic std of those predictions),
+        ``coverage_1sigma`` (share of errors within the std stated with each prediction),
         ``model_error_std_rad`` (the term added to the std) and ``samples`` (scores made).
+        Every score made so far counts here (the model-error term lags by pitch_max_lag_s).
         """
-        n = self._res_n
+        w, e2, v, y2, c1, n = self._residual_sums(pending=True)
         with np.errstate(invalid="ignore", divide="ignore"):
-            w = np.where(n > 0, self._res_w, np.nan)
-            rel = np.sqrt(self._res_e2 / np.where(self._res_y2 > 0, self._res_y2, np.nan))
+            w = np.where(n > 0, w, np.nan)
+            rel = np.sqrt(e2 / np.where(y2 > 0, y2, np.nan))
             out = {"horizons_s": self._plan.horizons_s.tolist(),
                    "relative_rms_error": np.where(n > 0, rel, np.nan).tolist(),
-                   "rms_error_rad": np.sqrt(self._res_e2 / w).tolist(),
-                   "stated_std_rad": np.sqrt(self._res_v / w).tolist(),
+                   "rms_error_rad": np.sqrt(e2 / w).tolist(),
+                   "stated_std_rad": np.sqrt(v / w).tolist(),
+                   "coverage_1sigma": (c1 / w).tolist(),
                    "model_error_std_rad": np.sqrt(self._model_err).tolist(),
                    "samples": n.tolist()}
         return out
@@ -402,22 +692,28 @@ class StreamingPredictor:
     # ------------------------------------------------------- reconfiguration
     def reconfigure(self, kernel: Callable | None = None, horizon_s: float | None = None,
                     method: str | None = None) -> None:
-        """Change the kernel (e.g. new speed), horizon or method; precomputed, then swapped."""
+        """Change the kernel (e.g. new speed), horizon or method; precomputed, then swapped.
+
+        Background jobs in flight computed their derived matrices for the old plan; the data
+        path recomputes them when such a job is applied (``inline_derivations``).
+        """
         c = self.config
         new_cfg = replace(c, horizon_s=c.horizon_s if horizon_s is None else float(horizon_s),
                           method=c.method if method is None else method)
         plan = build_plan(kernel if kernel is not None else self._plan.kernel, new_cfg,
                           self.forecaster.n_fine)
-        derived = self._derive(plan) if self._acov is not None else None
         switching_on = plan.method == "hybrid" and self._plan.method != "hybrid"
+        derived = None
+        if self._stats is not None and not switching_on:
+            derived = derive(plan, self.forecaster.model if plan.method == "hybrid" else None,
+                             self._stats, new_cfg)
         # swap: one assignment each, the data path reads self._plan / self._derived together
         if kernel is not None or plan.method != self._plan.method:
             self._reset_residuals()  # earlier predictions no longer describe this predictor
         self.config = new_cfg
         self._plan, self._derived = plan, derived
-        self._derived_key = None if derived is None else (plan.serial, self._derived_version())
         if switching_on:
-            self.forecaster.reset()
+            self._reset_forecaster()
         self.counters["reconfigurations"] += 1
 
     # ------------------------------------------------------------ data path
@@ -458,6 +754,7 @@ class StreamingPredictor:
                 cnt["spike_resets"] += 1  # a lasting change, not a spike: rebuild reference
                 self._spike_ref = None
                 self._spike_clean = 0
+                self._spike_epoch += 1  # a reference being computed is obsolete too
             self._spike_run_t0 = None
         if self._last_t is None:
             return self._start(t, v)
@@ -513,31 +810,67 @@ class StreamingPredictor:
         end = self._pos + self.capacity + 1
         return self._ring[end - n:end]
 
-    def _refresh_spike_reference(self) -> None:
+    # ------------------------------------------------------ background work
+    def _start_background(self, plan: Plan) -> None:
+        """Take the snapshot of the heavy work due at this grid sample and submit it."""
         c = self.config
-        if c.spike_mad_factor <= 0:
-            return
-        data = self._history(min(self._spike_n, self._spike_clean))
-        data = data[::max(1, data.size // 600)]  # <= ~1200 values: the median/MAD stay robust
-        med = float(np.median(data))
-        mad = float(np.median(np.abs(data - med)))
-        self._spike_ref = (med, max(1.4826 * mad, c.spike_min_scale_m))
-        self._spike_since = 0
-
-    def _derived_version(self):
-        return (self.forecaster.version, self._stats_version)
-
-    def _derive(self, plan: Plan):
-        """Matrices that combine the plan with the current wave model and statistics."""
         fc = self.forecaster
-        model = fc.model if plan.method == "hybrid" else None
-        C = plan.w_fore @ model.gain if model is not None else None
-        var = prediction_variance(plan, self._acov, self._noise_var,
-                                  model.error_cov if model is not None else None, self.config)
-        return C, np.sqrt(var), var
+        spike = (c.spike_mad_factor > 0 and not self._spike_pending
+                 and min(self._filled, self._spike_clean) >= self._spike_min
+                 and (self._spike_since >= self._spike_every or self._spike_ref is None))
+        refit = plan.method == "hybrid" and getattr(fc, "refit_due", False)
+        stats = self._stats is not None and self._since_stats >= self._stats_every
+        if not (spike or refit or stats):
+            return
+        spike_n = min(self._spike_n, self._spike_clean, self._filled) if spike else 0
+        fit_n = min(fc.fit_samples, self._filled) if refit else 0
+        stats_n = min(self.stats_samples, self._filled) if stats else 0
+        job = BackgroundJob(
+            data=self._history(max(spike_n, fit_n, stats_n)).copy(), plan=plan, config=c,
+            model=fc.model if plan.method == "hybrid" else None, stats=self._stats,
+            fit=fc.fit if refit else None, fit_n=fit_n, stats_n=stats_n,
+            stats_lag=max(plan.w_future.shape[1], plan.w_tail.shape[1]), spike_n=spike_n)
+        if spike:
+            self._spike_since = 0
+            self._spike_pending = True
+        if refit:
+            fc.refit_started()
+        if stats:
+            self._since_stats = 0
+        handle = self.runner.submit(run_background_job, job)
+        self._jobs.append((self._seq + self.background_delay, handle,
+                           (self._stream_epoch, self._fc_epoch, self._spike_epoch)))
+        self.counters["background_jobs"] += 1
+
+    def _apply_background(self) -> None:
+        """Apply the jobs due at this grid sample (waiting for the runner if need be)."""
+        while self._jobs and self._jobs[0][0] <= self._seq:
+            _, handle, (stream_epoch, fc_epoch, spike_epoch) = self._jobs.popleft()
+            if not handle.done():
+                self.counters["background_waits"] += 1
+            res = handle.result()
+            if res.spike is not None:
+                self._spike_pending = False
+                if spike_epoch == self._spike_epoch:
+                    self._spike_ref = res.spike
+            if stream_epoch != self._stream_epoch:
+                continue  # a long gap reset the stream since: the snapshot is obsolete
+            if res.model is not None and fc_epoch == self._fc_epoch:
+                self.forecaster.install(res.model)
+            if res.stats is not None:
+                self._stats = res.stats
+                self._stats_version += 1
+            d = res.derived
+            if d is not None and self._derived_matches(d, self._plan):
+                self._derived = d
+
+    def _derived_matches(self, d: Derived | None, plan: Plan) -> bool:
+        model = self.forecaster.model if plan.method == "hybrid" else None
+        return (d is not None and d.plan is plan and d.model is model
+                and d.stats is self._stats)
 
     def _ready(self) -> bool:
-        if self._filled < self.n_taps or self._acov is None:
+        if self._filled < self.n_taps or self._stats is None:
             return False
         return self._plan.method != "hybrid" or self.forecaster.ready
 
@@ -545,51 +878,66 @@ class StreamingPredictor:
         """Store one grid sample, advance the forecaster, emit the prediction for t = tk."""
         cnt = self.counters
         cnt["grid_samples"] += 1
+        self._seq += 1
         self._pos = (self._pos + 1) % self.capacity
         self._ring[self._pos] = value
         self._ring[self._pos + self.capacity] = value
         self._filled = min(self._filled + 1, self.capacity)
-        plan = self._plan
         self._spike_clean += 1
         self._spike_since += 1
-        if (min(self._filled, self._spike_clean) >= self._spike_min
-                and (self._spike_since >= self._spike_every or self._spike_ref is None)):
-            self._refresh_spike_reference()
+        if self._jobs and self._jobs[0][0] <= self._seq:
+            self._apply_background()
+        plan = self._plan
         if plan.method == "hybrid":
-            self.forecaster.step(value, self._history)
+            self.forecaster.step(value, self._history)  # the first fit is done here, inline
         self._since_stats += 1
-        if self._filled >= self.n_taps and (self._acov is None
-                                            or self._since_stats >= self._stats_every):
-            data = self._history(self.stats_samples)
-            self._acov = autocovariance(data, max(plan.w_future.shape[1],
-                                                  plan.w_tail.shape[1]))
-            self._noise_var = noise_floor_variance(data, self.dt, self.config.wave.noise_band_hz)
+        if self._stats is None and self._filled >= self.n_taps:  # first statistics, inline
+            self._stats = record_statistics(
+                self._history(self.stats_samples),
+                max(plan.w_future.shape[1], plan.w_tail.shape[1]), self.dt,
+                self.config.wave.noise_band_hz)
             self._stats_version += 1
             self._since_stats = 0
+        self._start_background(plan)
         cnt["predictions"] += 1
         k = int(round(tk / self.dt))
+        self._fold(k)
         if not self._ready():
             cnt["invalid_predictions"] += 1
             self._slot_k[k % self._n_slots] = _NO_SLOT
             nan = np.full(self.n_h, np.nan)
             return Prediction(tk, float(plan.horizons_s[plan.horizon_index]), math.nan,
                               math.nan, plan.horizons_s, nan, nan.copy(), REFILLING, plan.method)
-        key = (plan.serial, self._derived_version())
-        if key != self._derived_key:
-            self._derived = self._derive(plan)
-            self._derived_key = key
-        C, std, var = self._derived
+        d = self._derived
+        if not self._derived_matches(d, plan):
+            d = self._derived = derive(plan, self.forecaster.model if plan.method == "hybrid"
+                                       else None, self._stats, self.config)
+            cnt["inline_derivations"] += 1
         window = self._ring[self._pos + self.capacity + 1 - self.n_taps:
                             self._pos + self.capacity + 1]
         traj = plan.w_rev @ window
-        if C is not None:
-            traj += C @ self.forecaster.x
+        if d.C is not None:
+            traj += d.C @ self.forecaster.x
+        std, var = d.std, d.var
+        if self._model_err_on:
+            std = np.sqrt(var + self._model_err)
         slot = k % self._n_slots  # kept for push_pitch (the last n_slots predictions)
         self._slot_k[slot] = k
         self._slot_traj[slot] = traj
         self._slot_var[slot] = var
-        if self._model_err_on:
-            std = np.sqrt(var + self._model_err)
+        self._slot_sd[slot] = std
+        if self._p_next_k is not None and self._p_next_k > k:
+            self._score_new(k, traj, var, std)
         hi = plan.horizon_index
         return Prediction(tk, float(plan.horizons_s[hi]), float(traj[hi]), float(std[hi]),
                           plan.horizons_s, traj, std, VALID, plan.method)
+
+    def _score_new(self, k: int, traj, var, std) -> None:
+        """A new prediction for instants whose pitch is already known (pitch ahead)."""
+        tg = k + self._h_idx
+        ps = tg % self._n_slots
+        ok = self._pg_k[ps] == tg
+        for h in np.flatnonzero(ok).tolist():
+            e = np.array([traj[h] - self._pg_y[ps[h]]])
+            self._record(k + h, np.array([h]), e, var[h:h + 1], std[h:h + 1],
+                         float(self._pg_y[ps[h]]))

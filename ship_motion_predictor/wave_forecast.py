@@ -213,6 +213,29 @@ def build_state_space(a, q: float, r: float, decimation: int, n_fine: int,
     return ARStateSpace(a, float(q), float(r), F, Q, H, gain, cov, P)
 
 
+def fit_ar_model(data, dt: float, config: WaveForecastConfig, n_fine: int,
+                 n_cov: int) -> ARStateSpace:
+    """Burg AR fit (pooled over the decimation phases) + state space, from grid samples.
+
+    ``data``: the newest grid samples, oldest first (the forecaster passes its last
+    ``fit_samples``).  Pure: depends on nothing but its arguments.
+    """
+    c = config
+    d = c.decimation
+    data = np.asarray(data, dtype=float)
+    rev = data[::-1]
+    a, q = burg_segments([rev[o::d][::-1] for o in range(d)], c.order)
+    if c.measurement_noise_m is None:
+        r = noise_floor_variance(data, dt, c.noise_band_hz)
+    else:
+        r = float(c.measurement_noise_m) ** 2
+    # floors keep the Riccati recursion and S = HPH' + R regular on noise-free records
+    var = float(np.dot(data, data) / data.size)
+    r = max(r, 1e-8 * var)
+    q = max(q, 1e-10 * var)
+    return build_state_space(a, q, r, d, n_fine, n_cov)
+
+
 class KalmanWaveForecaster:
     """Online AR/Kalman forecaster of the probe elevation on a uniform grid of step ``dt``.
 
@@ -222,8 +245,10 @@ class KalmanWaveForecaster:
     ``model.gain @ x`` the forecast over leads dt..n_fine*dt.  ``version`` changes at each refit.
     """
 
-    def __init__(self, dt: float, config: WaveForecastConfig | None = None, n_cov: int = 0):
+    def __init__(self, dt: float, config: WaveForecastConfig | None = None, n_cov: int = 0,
+                 defer_refits: bool = False):
         self.dt = float(dt)
+        self.defer_refits = bool(defer_refits)
         self.config = config or WaveForecastConfig()
         c = self.config
         self.n_fine = int(round(c.horizon_s / self.dt))
@@ -256,25 +281,43 @@ class KalmanWaveForecaster:
         """Newest filter state (p,), m."""
         return self._filters[self._current].x[:, 0]
 
+    def fit(self, data) -> ARStateSpace:
+        """Model fitted to ``data`` (the newest grid samples, oldest first): a pure function
+        of the data and the configuration, safe to run in another thread
+        (:func:`fit_ar_model`)."""
+        return fit_ar_model(data, self.dt, self.config, self.n_fine, self.n_cov)
+
     def _fit(self, history: Callable[[int], np.ndarray]) -> ARStateSpace:
-        c = self.config
-        d = c.decimation
-        data = np.asarray(history(self.fit_samples), dtype=float)
-        rev = data[::-1]
-        a, q = burg_segments([rev[o::d][::-1] for o in range(d)], c.order)
-        if c.measurement_noise_m is None:
-            r = noise_floor_variance(data, self.dt, c.noise_band_hz)
-        else:
-            r = float(c.measurement_noise_m) ** 2
-        # floors keep the Riccati recursion and S = HPH' + R regular on noise-free records
-        var = float(np.dot(data, data) / data.size)
-        r = max(r, 1e-8 * var)
-        q = max(q, 1e-10 * var)
         self.refits += 1
-        return build_state_space(a, q, r, d, self.n_fine, self.n_cov)
+        return self.fit(history(self.fit_samples))
+
+    @property
+    def refit_due(self) -> bool:
+        """A periodic refit is due (``defer_refits``: the caller runs :meth:`fit` on a copy of
+        the last ``fit_samples`` and hands the model to :meth:`install` later)."""
+        return self.model is not None and self._since_fit >= self.refit_samples
+
+    def refit_started(self) -> None:
+        """The caller took the data of a due refit: the next one is due refit_interval later."""
+        self._since_fit = 0
+
+    def install(self, model: ARStateSpace) -> None:
+        """Swap in a refitted model (the filters keep their state and covariance)."""
+        if self.model is None:
+            raise RuntimeError("install() needs the initial model (after a reset, step())")
+        self.model = model
+        for kf in self._filters:
+            kf.F, kf.Q, kf.R = model.F, model.Q, np.array([[model.r]])
+        self.refits += 1
+        self.version += 1
 
     def step(self, eta: float, history: Callable[[int], np.ndarray]) -> None:
-        """Advance by one grid sample ``eta`` (m): refit if due, else Kalman predict + update."""
+        """Advance by one grid sample ``eta`` (m): refit if due, else Kalman predict + update.
+
+        The first fit (no model yet: after construction or :meth:`reset`) is always done here.
+        With ``defer_refits`` the periodic refits are the caller's (:attr:`refit_due`,
+        :meth:`refit_started`, :meth:`fit`, :meth:`install`).
+        """
         c = self.config
         d = c.decimation
         self._k += 1
@@ -288,7 +331,7 @@ class KalmanWaveForecaster:
             self._since_fit = 0
             self.version += 1
             return
-        if self._since_fit >= self.refit_samples:
+        if not self.defer_refits and self._since_fit >= self.refit_samples:
             self.model = m = self._fit(history)
             for kf in self._filters:
                 kf.F, kf.Q, kf.R = m.F, m.Q, np.array([[m.r]])

@@ -404,3 +404,109 @@ def test_reconfigure_resets_online_residuals(kernel):
     assert eng.online_skill()["samples"][0] > 0
     eng.reconfigure(method="hybrid")
     assert eng.online_skill()["samples"][0] == 0
+
+
+# ------------------------------------------------- background work: runner-independent numbers
+
+def _run_with_pitch(engine, t, eta, pitch, pitch_lead=0):
+    """Feed waves and pitch; pitch_lead > 0: pitch runs that many samples ahead of the waves
+    (< 0: behind).  Returns (trajectories, stds) of every grid step."""
+    traj, std = [], []
+    j = 0
+    for i, (ti, ei) in enumerate(zip(t, eta)):
+        for p in engine.push(ti, ei):
+            traj.append(p.trajectory_rad)
+            std.append(p.trajectory_std_rad)
+        engine.runner.release()  # as the node does after publishing
+        while j < t.size and j <= i + pitch_lead:
+            engine.push_pitch(t[j], pitch[j])
+            j += 1
+    while j < t.size:
+        engine.push_pitch(t[j], pitch[j])
+        j += 1
+    return np.array(traj), np.array(std)
+
+
+def test_threaded_runner_gives_bit_identical_predictions(kernel):
+    """Heavy work in a worker thread, applied at the same grid sample k + D: the same bits as
+    running it synchronously, whether the worker is ahead or has to be waited for."""
+    from ship_motion_predictor.streaming import SynchronousRunner, ThreadedRunner
+    t, eta, pitch = _sea(420.0, seed=18)
+    cfg = StreamingConfig(method="hybrid", residual_min_samples=50)
+    ref = StreamingPredictor(kernel, cfg, runner=SynchronousRunner())
+    tr0, sd0 = _run_with_pitch(ref, t, eta, pitch)
+    assert ref.counters["background_jobs"] > 20 and ref.forecaster.refits > 15
+    assert ref._model_err_on
+    for hold in (False, True):
+        runner = ThreadedRunner(hold=hold)
+        eng = StreamingPredictor(kernel, cfg, runner=runner)
+        tr1, sd1 = _run_with_pitch(eng, t, eta, pitch)
+        runner.shutdown()
+        np.testing.assert_array_equal(tr1, tr0)
+        np.testing.assert_array_equal(sd1, sd0)
+        assert eng.counters == ref.counters | {"background_waits":
+                                               eng.counters["background_waits"]}
+        assert eng.online_skill() == ref.online_skill()
+    # a runner whose jobs only start when their result is needed: every apply waits
+    runner = ThreadedRunner(hold=True)
+    eng = StreamingPredictor(kernel, cfg, runner=runner)
+    for ti, ei in zip(t, eta):
+        eng.push(ti, ei)  # never released
+    runner.shutdown()
+    assert eng.counters["background_waits"] == eng.counters["background_jobs"] - len(eng._jobs)
+    assert ref.counters["background_waits"] == 0
+
+
+def test_background_results_applied_exactly_d_grid_samples_later(kernel):
+    from ship_motion_predictor.streaming import SynchronousRunner
+    t, eta, _ = _sea(200.0, seed=19)
+    submitted = []
+
+    class Recording(SynchronousRunner):
+        def submit(self, fn, job):
+            submitted.append((eng._seq, job.fit is not None, job.stats_n > 0, job.spike_n > 0))
+            return super().submit(fn, job)
+
+    cfg = StreamingConfig(method="hybrid", background_delay_s=1.5)
+    eng = StreamingPredictor(kernel, cfg, runner=Recording())
+    assert eng.background_delay == 15
+    installed, stats_at, spike_at = [], [], []
+    for ti, ei in zip(t, eta):
+        refits, sv, ref = eng.forecaster.refits, eng._stats_version, eng._spike_ref
+        eng.push(ti, ei)
+        if eng.forecaster.refits != refits:
+            installed.append(eng._seq)
+        if eng._stats_version != sv:
+            stats_at.append(eng._seq)
+        if eng._spike_ref is not ref:
+            spike_at.append(eng._seq)
+    fits = [s for s, f, _, _ in submitted if f]
+    assert installed[0] == 360 and stats_at[0] == 360  # the first fit/statistics: inline
+    assert fits == [360 + 200 * i for i in range(1, len(fits) + 1)]
+    assert installed[1:] == [s + 15 for s in fits if s + 15 <= eng._seq]
+    assert stats_at[1:] == [s + 15 for s, _, st, _ in submitted if st and s + 15 <= eng._seq]
+    assert spike_at == [s + 15 for s, _, _, sp in submitted if sp and s + 15 <= eng._seq]
+    assert spike_at[0] == 300 + 15  # spike_min_s of clean data, then D
+    # the derived matrices came with the jobs: computed inline only for the first model
+    assert eng.counters["inline_derivations"] == 1
+
+
+def test_online_std_does_not_depend_on_pitch_and_wave_interleaving(kernel):
+    """Pitch ahead of the waves, in step, or lagging (< pitch_max_lag_s): same stds, same
+    online skill, because scores enter the model-error term at a fixed grid lag."""
+    t, eta, pitch = _sea(240.0, seed=20)
+    cfg = StreamingConfig(method="kernel", residual_min_samples=50)
+    runs = []
+    for lead in (0, 30, -20, -45):
+        eng = StreamingPredictor(kernel, cfg)
+        runs.append((_run_with_pitch(eng, t, eta, pitch, lead), eng))
+    (tr0, sd0), e0 = runs[0]
+    assert e0._model_err_on and e0.counters["pitch_late"] == 0
+    for (tr, sd), eng in runs[1:]:
+        np.testing.assert_array_equal(tr, tr0)
+        np.testing.assert_array_equal(sd, sd0)
+        assert eng.online_skill() == e0.online_skill()
+        assert eng.counters["pitch_late"] == 0
+    sk = e0.online_skill()
+    assert all(0.0 <= c <= 1.0 for c in sk["coverage_1sigma"])
+    assert e0.status()["online_skill"]["coverage_1sigma"] == sk["coverage_1sigma"][60]
