@@ -266,8 +266,8 @@ def evaluate_file(path: Path) -> dict:
         live = score_recorded_predictions(path)
         out["live"] = live
         t_w, _ = bag_io.read_wave_height(path)
-        t_p, _ = bag_io.read_pitch(path)
-        out["wave_span_s"] = (float(t_w[0] - t_p[0]), float(t_w[-1] - t_p[0]))
+        t0 = int(bag_io.read_metadata(path)["start_stamp_ns"]) * 1e-9  # trial time 0
+        out["wave_span_s"] = (float(t_w[0] - t0), float(t_w[-1] - t0))
     else:
         r = _cli_json(["evaluate-waves", str(path), "--horizons",
                        ",".join(f"{h:g}" for h in WAVE_HORIZONS_S), "--json"])

@@ -134,10 +134,10 @@ def test_mcap_reads_every_file_and_our_info_agrees(path):
             assert rb.parse_qos_yaml(ch.metadata["offered_qos_profiles"])
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
         per_topic = {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()}
-        assert per_topic == {t["name"]: t["message_count"] for t in info["topics"]
-                             if t["message_count"]}
+        assert per_topic == {t["name"]: t["message_count"] for t in info["topics"]}
+        with_msgs = {t for t, n in per_topic.items() if n}
         md = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        ros2 = yaml.safe_load(md["rosbag2"]["serialized_metadata"])["rosbag2_bagfile_information"]
+        ros2 = yaml.safe_load(md["rosbag2"]["serialized_metadata"])
         assert ros2["message_count"] == stats.message_count
         assert {t["topic_metadata"]["name"]: t["message_count"]
                 for t in ros2["topics_with_message_count"]} == \
@@ -146,10 +146,10 @@ def test_mcap_reads_every_file_and_our_info_agrees(path):
         seen = {}
         for _s, ch, _m, dec in reader.iter_decoded_messages(log_time_order=False):
             seen[ch.topic] = seen.get(ch.topic, 0) + 1
-            if len(seen) == len(per_topic) and min(seen.values()) >= 20:
-                break
             assert dec is not None
-        assert set(seen) == set(per_topic)
+            if len(seen) == len(with_msgs) and min(seen.values()) >= 20:
+                break
+        assert set(seen) == with_msgs
         # every message readable, in log-time order
         times = [m.log_time for _s, _c, m in reader.iter_messages(log_time_order=True)]
         assert len(times) == stats.message_count and times == sorted(times)
