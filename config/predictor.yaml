@@ -33,8 +33,10 @@ predictor:
     rate_limit_m_s: 10.0
     # longer input gaps restart the buffer (refilling); shorter ones are bridged [s], range [0.05, 60]
     max_gap_s: 1.0
-    # online skill window (sample time) [s], range [10, 86400]
-    skill_window_s: 300.0
+    # time constant of the engine's exponentially weighted online residuals against /ship/imu (online skill and the model-error term of the std; sample time) [s], range [10, 86400]
+    skill_window_s: 600.0
+    # periodic heavy work (wave model refit, statistics) started at grid sample k is applied at k + this, from a worker thread [s], range [0, 60]
+    background_delay_s: 1.0
     # publish predicted_pitch_trajectory
     publish_trajectory: true
     # frame_id of the outputs (read-only: fixed at start-up)

@@ -488,13 +488,15 @@ class StreamingPredictor:
         return n
 
     def status(self) -> dict:
+        """State, counters and the online skill at the configured horizon (cheap: per
+        diagnostics period in the node)."""
         hi = self._plan.horizon_index
-        w, e2, v, y2, c1, n_arr = self._residual_sums(pending=True)
-        n = int(n_arr[hi])
+        w, e2, v, y2, c1, n = self._residual_sums_at(hi)
         skill = {"horizon_s": float(self._plan.horizons_s[hi]), "samples": n,
-                 "relative_rms_error": (math.sqrt(e2[hi] / y2[hi])
-                                        if n and y2[hi] > 0 else None),
-                 "coverage_1sigma": float(c1[hi] / w[hi]) if n else None}
+                 "relative_rms_error": math.sqrt(e2 / y2) if n and y2 > 0 else None,
+                 "rms_error_rad": math.sqrt(e2 / w) if n else None,
+                 "coverage_1sigma": c1 / w if n else None,
+                 "model_error_std_rad": math.sqrt(float(self._model_err[hi]))}
         return {"validity": self.validity, "method": self.method,
                 "horizon_s": float(self._plan.horizons_s[hi]),
                 "input_interval_s": self._interval, "buffered_s": self._filled * self.dt,
@@ -666,6 +668,22 @@ class StreamingPredictor:
             if sel.size:
                 self._fold_rows(sel[np.argsort(self._q_g[sel])].tolist(), sums)
         return sums
+
+    def _residual_sums_at(self, h: int):
+        """:meth:`_residual_sums` (pending included) of one horizon, as floats."""
+        w, e2, v, y2, c1 = (float(a[h]) for a in (self._res_w, self._res_e2, self._res_v,
+                                                  self._res_y2, self._res_c1))
+        n = int(self._res_n[h])
+        sel = np.flatnonzero((self._q_g != _NO_SLOT) & self._q_has[:, h])
+        d = self._res_decay
+        for r in sel[np.argsort(self._q_g[sel])].tolist():
+            w = w * d + 1.0
+            e2 = e2 * d + float(self._q_e2[r, h])
+            v = v * d + float(self._q_v[r, h])
+            y2 = y2 * d + float(self._q_y2[r])
+            c1 = c1 * d + float(self._q_c[r, h])
+            n += 1
+        return w, e2, v, y2, c1, n
 
     def online_skill(self) -> dict:
         """Running (EW) scores per horizon from :meth:`push_pitch`; NaN where none yet.

@@ -17,6 +17,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
@@ -150,21 +151,35 @@ def pitch_of(msg):
     return math.asin(2.0 * (q.w * q.y - q.z * q.x))
 
 
-def offline(samples, method="hybrid", horizon_s=6.0):
-    """The engine run offline on (stamp, eta) samples with the node's default settings."""
+def offline(samples, method="hybrid", horizon_s=6.0, pitch=None, engine=False):
+    """The engine run offline on (stamp, eta) samples with the node's default settings
+    (and the measured (stamp, pitch) samples, fed in stamp order, if given)."""
     tf = forrestal()
     kernel = pitch_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
     t, eta = np.array(samples, float).T
     t = np.array([snap_to_grid(x, DT) for x in t])  # as the node does
-    stamps, traj, stds, valid, _ = stream_predictions(
-        t, eta, kernel, StreamingConfig(method=method, horizon_s=horizon_s))
-    return stamps, traj, stds, valid
+    extra = tuple(np.array(pitch, float).T) if pitch is not None else ()
+    stamps, traj, stds, valid, eng = stream_predictions(
+        t, eta, kernel, StreamingConfig(method=method, horizon_s=horizon_s), *extra)
+    return (stamps, traj, stds, valid) + ((eng,) if engine else ())
 
 
-def sea(seconds, seed=3):
+def sea(seconds, seed=3, with_pitch=False):
     trial = SeaTrial(TrialConfig(seed=seed))
     t = np.arange(int(round(seconds / DT))) * DT
-    return t, trial.sample(t)["eta_probe"]
+    s = trial.sample(t)
+    return (t, s["eta_probe"], s["pitch"]) if with_pitch else (t, s["eta_probe"])
+
+
+def imu(t_s, pitch_rad):
+    msg = Imu()
+    us = int(round(t_s * 1e6))
+    msg.header.stamp.sec, rest = divmod(us, 1_000_000)
+    msg.header.stamp.nanosec = rest * 1000
+    msg.header.frame_id = "base_link"
+    msg.orientation.y = math.sin(0.5 * pitch_rad)
+    msg.orientation.w = math.cos(0.5 * pitch_rad)
+    return msg
 
 
 @pytest.fixture
@@ -334,3 +349,68 @@ def test_invalid_startup_configuration_exit_2(start_node):
     node.proc.wait(30)
     assert node.proc.returncode == 2
     assert "max_horizon_s" in node.output()
+
+
+def test_measured_pitch_online_skill_and_std_as_offline(start_node, probe):
+    """/ship/imu goes into the engine (push_pitch): the published std includes the measured
+    model-error term and equals the offline engine fed the same pitch, although here each
+    pitch sample arrives before the wave sample of its instant; the diagnostics' online skill
+    is the engine's.  A horizon change keeps the residuals (pitch replayed into the rebuilt
+    engine), a method change starts them afresh."""
+    node = start_node("predictor")
+    pub = probe.node.create_publisher(PointStamped, "/wave_height", RELIABLE)
+    pub_imu = probe.node.create_publisher(Imu, "/ship/imu", RELIABLE)
+    poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch")
+    diags = probe.diagnostics("predictor")
+    wait_for_node(probe, pub, diags, node.proc)
+    wait_until(lambda: pub_imu.get_subscription_count() >= 1, 20.0, "imu subscription")
+
+    t, eta, pitch = sea(95.0, seed=7, with_pitch=True)
+    waves = [(T0 + t[i], eta[i]) for i in range(t.size)]
+    pitches = [(T0 + t[i], pitch[i]) for i in range(t.size)]
+    for (tw, v), (tp, y) in zip(waves, pitches):
+        pub_imu.publish(imu(tp, y))  # pitch first: ahead of the wave of its instant
+        pub.publish(point(tw, v))
+        time.sleep(0.01)
+    wait_until(lambda: diags and int(diags[-1][3]["received"]) >= len(waves) and int(
+        diags[-1][3]["pitch_received"]) >= len(pitches), 10.0, "every sample counted")
+    time.sleep(1.2)
+    last = diags[-1][3]
+    assert int(last["pitch_received"]) == len(pitches) and int(last["pitch_rejected"]) == 0
+    assert int(last["background_jobs"]) > 0 and int(last["background_waits"]) == 0
+
+    stamps, traj, stds, valid, eng = offline(waves, pitch=pitches, engine=True)
+    _, _, stds_nopitch, _ = offline(waves)
+    h = int(round(6.0 / DT))
+    expected = {round(s + 6.0, 4): (traj[i, h], stds[i, h], stds_nopitch[i, h])
+                for i, s in enumerate(stamps) if valid[i]}
+    got = {round(stamp_of(m), 4): (pitch_of(m), math.sqrt(m.pose.covariance[28]))
+           for _, m in poses}
+    assert set(got) == set(expected)
+    with_term = 0
+    for key, (value, std) in got.items():
+        assert value == pytest.approx(expected[key][0], abs=1e-9)
+        assert std == pytest.approx(expected[key][1], rel=1e-9)
+        with_term += abs(std / expected[key][2] - 1.0) > 1e-6
+    assert with_term > 100  # the model-error term is in the published std
+    sk = eng.status()["online_skill"]
+    assert int(last["skill_samples"]) == sk["samples"] > 400
+    for key in ("relative_rms_error", "rms_error_rad", "coverage_1sigma",
+                "model_error_std_rad"):
+        assert float(last[f"skill_{key}"]) == pytest.approx(sk[key], rel=1e-5), key
+    assert 0.0 < float(last["skill_coverage_1sigma"]) <= 1.0
+    assert float(last["skill_window_s"]) == 600.0
+
+    # horizon change: the rebuilt engine is warmed with the recent waves and pitch
+    [(ok, reason)] = probe.set_parameters("predictor", horizon_s=3.0)
+    assert ok, reason
+    wait_until(lambda: diags[-1][3]["horizon_s"] == "3", 10.0, "diagnostics horizon 3 s")
+    _, _, _, _, eng3 = offline(waves, horizon_s=3.0, pitch=pitches, engine=True)
+    assert int(diags[-1][3]["skill_samples"]) == eng3.status()["online_skill"]["samples"] > 400
+    # method change: a different predictor, its residuals start afresh
+    [(ok, reason)] = probe.set_parameters("predictor", method="kernel")
+    assert ok, reason
+    wait_until(lambda: diags[-1][3]["method"] == "kernel", 10.0, "method kernel")
+    assert int(diags[-1][3]["skill_samples"]) == 0
+    assert diags[-1][3]["skill_relative_rms_error"] == "nan"
+    assert node.stop(signal.SIGINT) == 0

@@ -11,8 +11,11 @@ Input
     depth ``input_queue_depth``): point.z = heave-compensated wave elevation at the probe, m,
     z up; header.stamp = the sample instant.  Input hygiene (NaN/inf, out of range, spikes,
     repeated or backwards stamps, gaps) is the engine's; it never stops the node.
-    ``/ship/imu`` sensor_msgs/msg/Imu (optional, best effort): measured pitch for the online
-    skill, asin(2(w y - z x)) (REP-103, bow-down positive).
+    ``/ship/imu`` sensor_msgs/msg/Imu (optional, best effort): measured pitch,
+    asin(2(w y - z x)) (REP-103, bow-down positive), fed to the engine
+    (``StreamingPredictor.push_pitch``): it scores its own earlier predictions (online skill)
+    and adds the data-estimated model-error term to the published std, exactly as the offline
+    ``evaluate`` does with the bag's pitch.  Predictions never depend on it.
     ``/ship/velocity`` geometry_msgs/msg/TwistStamped (with ``follow_ship_velocity``):
     twist.linear.x = forward speed, m/s.
 
@@ -46,16 +49,32 @@ buffer_fill (fraction of tau_e buffered), buffered_s, every engine counter (rece
 accepted, nan, inf, bad_stamp, out_of_range, spike_rate, backwards, repeated, gaps_bridged,
 samples_bridged, long_gaps, ...), published, withheld, compute_ms_mean / compute_ms_max (engine
 step + publishing, per input message, over the period), speed_m_s_in_use, kernel state,
-rebuilds, rebuild_s, online skill (skill_relative_rms_error = rms(predicted - measured) /
-rms(measured) at ``horizon_s`` over the last ``skill_window_s`` of sample time, skill_samples,
-skill_coverage_1sigma), last_error.
+rebuilds, rebuild_s, online skill from the engine (``StreamingPredictor.online_skill`` at
+``horizon_s``: skill_relative_rms_error = rms(predicted - measured) / rms(measured),
+skill_rms_error_rad, skill_coverage_1sigma = share of errors within the published std,
+skill_model_error_std_rad, all exponentially weighted with time constant ``skill_window_s``
+of sample time; skill_samples = scores made), background_jobs / background_waits /
+background_jobs_pending, last_error.
+
+Background work: the engine's periodic heavy work (AR refit of the wave model every 20 s,
+statistics, spike reference, the matrices derived from them) is taken as a snapshot at grid
+sample k and applied at grid sample k + ``background_delay_s`` (see
+``StreamingPredictor``); the node runs it in one worker thread (``ThreadedRunner``), started
+after the sample's predictions are published, so the data path only does the mat-vecs.
+Because the result is applied at the same grid sample whoever computes it, the node's
+numbers equal the offline engine's (``evaluate``, replay).  ``background_waits`` counts
+samples that had to wait for an unfinished job (should stay 0).  GIL: the switch interval
+is set to 0.5 ms (``sys.setswitchinterval``) so that the rebuild thread or an overrunning
+job can delay a sample by at most about that.
 
 Parameters (SI; ``ros2 param describe`` shows ranges) are validated when set and rejected with
 a reason.  Changes of the kernel (ship, rao_csv, speed, heading, probe_x_m), horizon, method,
 kernel length, grid rate or hygiene limits are applied live: a worker thread builds a new
-engine and replays the last few minutes of raw input into it, and the data path swaps it in
-between two samples (or the diagnostics timer does, when no input flows); a rebuild takes
-~0.3-1 s, predictions continue with the old settings until then and none are lost.
+engine and replays the last ten minutes of raw input into it (with the measured pitch too,
+unless the kernel, method or grid changed: then the online residuals start afresh, as
+``StreamingPredictor.reconfigure`` does), and the data path swaps it in between two samples
+(or the diagnostics timer does, when no input flows); a rebuild takes ~0.3-1 s, predictions
+continue with the old settings until then and none are lost.
 Input stamps within 1e-4 grid steps of a grid instant are snapped onto it (see
 :func:`snap_to_grid`) so on-grid samples give their prediction at once.  ``probe_x_m`` < 0 means the default L/2 + 15.24 m (Kaplan: 50 ft ahead of the
 forward perpendicular).  ``use_sim_time`` (built in) only affects the diagnostics stamps: all
@@ -74,7 +93,6 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import heapq
 import math
 import sys
 import threading
@@ -91,7 +109,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..encounter_frequency import check_heading
 from ..kernel import DEFAULT_EFFECTIVE_LENGTH_S, pitch_kernel
-from ..streaming import METHODS, StreamingConfig, StreamingPredictor
+from ..streaming import METHODS, StreamingConfig, StreamingPredictor, ThreadedRunner
 from ..transfer_function import RaoTable, load_transfer_function, read_rao_csv
 from ..units import knots_to_m_s
 from .common import ConfigError, Diagnostics, Param, declare, run_node
@@ -128,7 +146,12 @@ PARAMS = [
           "the last good sample (spikes)", "m/s", (0.1, 1000.0)),
     Param("max_gap_s", _DEFAULTS.max_gap_s, "longer input gaps restart the buffer "
           "(refilling); shorter ones are bridged", "s", (0.05, 60.0)),
-    Param("skill_window_s", 300.0, "online skill window (sample time)", "s", (10.0, 86400.0)),
+    Param("skill_window_s", _DEFAULTS.residual_time_constant_s, "time constant of the "
+          "engine's exponentially weighted online residuals against /ship/imu (online skill "
+          "and the model-error term of the std; sample time)", "s", (10.0, 86400.0)),
+    Param("background_delay_s", _DEFAULTS.background_delay_s, "periodic heavy work (wave "
+          "model refit, statistics) started at grid sample k is applied at k + this, from a "
+          "worker thread", "s", (0.0, 60.0)),
     Param("publish_trajectory", True, "publish predicted_pitch_trajectory"),
     Param("frame_id", "base_link", "frame_id of the outputs", read_only=True),
     Param("input_queue_depth", 50, "history depth of the best-effort /wave_height "
@@ -139,7 +162,13 @@ PARAMS = [
 #: parameters that need a new engine (everything that changes the numbers)
 ENGINE_PARAMS = {"horizon_s", "max_horizon_s", "method", "kernel_length_s", "rate_hz",
                  "probe_x_m", "speed_m_s", "heading_deg", "ship", "rao_csv", "eta_limit_m",
-                 "rate_limit_m_s", "max_gap_s", "follow_ship_velocity"}
+                 "rate_limit_m_s", "max_gap_s", "follow_ship_velocity", "skill_window_s",
+                 "background_delay_s"}
+#: settings that change the predictor itself: a rebuild for one of them starts the online
+#: residuals afresh (as ``StreamingPredictor.reconfigure`` does for a new kernel or method);
+#: for any other change the recent measured pitch is replayed into the new engine too
+PREDICTOR_SETTINGS = ("method", "kernel_length_s", "rate_hz", "probe_x_m", "speed",
+                      "heading_deg", "ship", "rao_csv")
 
 
 def stamp_s(stamp) -> float:
@@ -226,9 +255,9 @@ class EngineBuilder:
         self._thread = threading.Thread(target=self._run, name="engine-builder", daemon=True)
         self._thread.start()
 
-    def request(self, generation: int, settings: dict, snapshot) -> None:
+    def request(self, generation: int, settings: dict, snapshot, with_pitch: bool) -> None:
         with self._cond:
-            self._request = (generation, dict(settings), snapshot)
+            self._request = (generation, dict(settings), snapshot, with_pitch)
             self._cond.notify()
 
     def stop(self) -> None:
@@ -251,8 +280,9 @@ class EngineBuilder:
                       effective_length_s=s["kernel_length_s"], horizon_s=s["horizon_s"],
                       max_horizon_s=s["max_horizon_s"], method=s["method"],
                       eta_limit_m=s["eta_limit_m"], rate_limit_m_s=s["rate_limit_m_s"],
-                      max_gap_s=s["max_gap_s"])
-        engine = StreamingPredictor(kernel, cfg)
+                      max_gap_s=s["max_gap_s"], residual_time_constant_s=s["skill_window_s"],
+                      background_delay_s=s["background_delay_s"])
+        engine = StreamingPredictor(kernel, cfg)  # synchronous runner while warming
         engine.probe_x_m = probe  # for diagnostics
         engine.tf_name = tf.name
         return engine
@@ -264,15 +294,14 @@ class EngineBuilder:
                     self._cond.wait()
                 if self._stop:
                     return
-                generation, settings, snapshot = self._request
+                generation, settings, snapshot, with_pitch = self._request
                 self._request = None
                 self.busy = True
             t0 = time.perf_counter()
             try:
                 engine = self.build(settings)
-                upto, samples = snapshot(engine.capacity * engine.dt + 2.0)
-                for t, v in samples:  # warm the new engine with the recent raw input
-                    engine.push(snap_to_grid(t, engine.dt) if math.isfinite(t) else t, v)
+                upto, waves, pitch = snapshot(engine.capacity * engine.dt + 2.0, with_pitch)
+                feed(engine, waves, pitch)  # warm the new engine with the recent raw input
                 self._on_built(generation, settings, engine, upto, time.perf_counter() - t0)
             except Exception as exc:  # noqa: BLE001 -- reported, the old engine stays
                 self._on_failed(generation, settings, f"{type(exc).__name__}: {exc}")
@@ -280,63 +309,18 @@ class EngineBuilder:
                 self.busy = False
 
 
-class OnlineSkill:
-    """Running relative rms error of predictions against the measured pitch (sample time)."""
-
-    def __init__(self, window_s: float, max_imu_gap_s: float = 0.5):
-        self.window_s = window_s
-        self.max_imu_gap_s = max_imu_gap_s
-        self.pending: list = []  # heap of (target stamp, predicted, std)
-        self.errors: deque = deque()  # (target stamp, err^2, measured^2, within 1 sigma)
-        self.sums = [0.0, 0.0, 0]
-        self.last_imu: tuple | None = None
-        self.imu_wall: float | None = None
-
-    @property
-    def active(self) -> bool:
-        return self.imu_wall is not None and time.monotonic() - self.imu_wall < 10.0
-
-    def add_prediction(self, target_s: float, value: float, std: float) -> None:
-        if not self.active:
-            return
-        heapq.heappush(self.pending, (target_s, value, std))
-        if len(self.pending) > 100_000:  # IMU far behind: forget the oldest half
-            self.pending = heapq.nsmallest(50_000, self.pending)[::-1]
-            heapq.heapify(self.pending)
-
-    def add_measurement(self, t_s: float, pitch: float) -> None:
-        self.imu_wall = time.monotonic()
-        prev = self.last_imu
-        if prev is not None and t_s <= prev[0]:
-            return
-        self.last_imu = (t_s, pitch)
-        while self.pending and self.pending[0][0] <= t_s + 1e-9:
-            target, value, std = heapq.heappop(self.pending)
-            if prev is None or target < prev[0] - 1e-9 or t_s - prev[0] > self.max_imu_gap_s:
-                continue  # no measurement brackets the target
-            w = 0.0 if t_s == prev[0] else (target - prev[0]) / (t_s - prev[0])
-            measured = prev[1] + w * (pitch - prev[1])
-            err = value - measured
-            item = (target, err * err, measured * measured, abs(err) <= std)
-            self.errors.append(item)
-            self.sums[0] += item[1]
-            self.sums[1] += item[2]
-            self.sums[2] += int(item[3])
-        while self.errors and self.errors[0][0] < t_s - self.window_s:
-            old = self.errors.popleft()
-            self.sums[0] -= old[1]
-            self.sums[1] -= old[2]
-            self.sums[2] -= int(old[3])
-
-    def report(self) -> dict:
-        n = len(self.errors)
-        if n < 2:
-            return {"skill_relative_rms_error": math.nan, "skill_samples": n,
-                    "skill_rms_error_rad": math.nan, "skill_coverage_1sigma": math.nan}
-        e2, m2 = max(self.sums[0], 0.0), max(self.sums[1], 0.0)
-        return {"skill_relative_rms_error": math.sqrt(e2 / m2) if m2 > 0 else math.nan,
-                "skill_samples": n, "skill_rms_error_rad": math.sqrt(e2 / n),
-                "skill_coverage_1sigma": self.sums[2] / n}
+def feed(engine: StreamingPredictor, waves, pitch) -> None:
+    """Replay raw (stamp, eta) and (stamp, pitch) samples into an engine in stamp order (the
+    order of ``evaluation.stream_predictions``: after each wave sample the pitch stamped at or
+    before it); stamps are snapped as the data path does."""
+    j, n_p = 0, len(pitch)
+    for t, v in waves:
+        engine.push(snap_to_grid(t, engine.dt) if math.isfinite(t) else t, v)
+        while j < n_p and pitch[j][0] <= t:
+            engine.push_pitch(*pitch[j])
+            j += 1
+    for t, y in pitch[j:]:
+        engine.push_pitch(t, y)
 
 
 class PredictorNode(Node):
@@ -347,12 +331,15 @@ class PredictorNode(Node):
         self.last_error = ""
         self.measured_speed: float | None = None
         self.kernel_speed: float | None = None
-        # raw input history for warming rebuilt engines: (index, stamp, eta)
+        # raw input history for warming rebuilt engines: (index, stamp, eta) and
+        # (index, stamp, measured pitch)
         self._hist_lock = threading.Lock()
         self._hist: deque = deque()
         self._hist_index = 0
+        self._phist: deque = deque()
+        self._phist_index = 0
         self._hist_keep_s = 300.0
-        # engine
+        # engine; its periodic heavy work runs in a worker thread, started after publishing
         settings = self._settings()
         self.builder = EngineBuilder(self._engine_built, self._engine_failed)
         try:
@@ -360,14 +347,15 @@ class PredictorNode(Node):
         except (ValueError, OSError) as exc:
             self.builder.stop()
             raise ConfigError(f"cannot build the kernel: {exc}") from None
+        self.runner = ThreadedRunner(hold=True)
+        self.engine.runner = self.runner
         self.active_settings = settings
         self.kernel_speed = settings["speed"]
         self._hist_keep_s = self.engine.capacity * self.engine.dt + 5.0
         self._generation = 0
-        self._pending = None  # (generation, settings, engine, upto) from the worker
+        self._pending = None  # (generation, settings, engine, upto, seconds) from the worker
         self.rebuilds = 0
         self.rebuild_s = math.nan
-        self.skill = OnlineSkill(self.p["skill_window_s"])
         # messages, preallocated
         self.pose = PoseWithCovarianceStamped()
         self.pose.header.frame_id = self.frame_id
@@ -402,7 +390,12 @@ class PredictorNode(Node):
         self._period_compute_max = 0.0
         self._period_t0 = time.monotonic()
         self._last_input_wall: float | None = None
-        sys.setswitchinterval(0.001)  # the rebuild thread must not hold the GIL for 5 ms
+        # GIL: a thread that wants the GIL gets it after at most the switch interval (5 ms by
+        # default).  The background jobs start only after a sample's predictions are
+        # published and end long before the next sample (10-40 ms of the 100 ms at 10 Hz),
+        # but the rebuild thread (warming a new engine for ~1 s) and a job that overruns
+        # compete with the data path; 0.5 ms bounds what that costs a sample.
+        sys.setswitchinterval(0.0005)
         e = self.engine
         self.get_logger().info(
             f"{e.tf_name}: V {settings['speed']:.3f} m/s, beta {settings['heading_deg']:g} deg, "
@@ -423,23 +416,29 @@ class PredictorNode(Node):
     def _on_parameters(self, changed: dict) -> None:
         """After an accepted change (parameter-service thread): schedule a rebuild."""
         self.p.update(changed)
-        if "skill_window_s" in changed:
-            self.skill.window_s = changed["skill_window_s"]
         if ENGINE_PARAMS & set(changed):
             self._rebuild()
 
     def _rebuild(self) -> None:
         self._generation += 1
-        self.builder.request(self._generation, self._settings(), self._snapshot)
+        settings = self._settings()
+        # the residuals survive a rebuild unless the predictor itself changes (a new kernel,
+        # method or grid): then they start afresh, as StreamingPredictor.reconfigure does
+        with_pitch = all(settings[k] == self.active_settings[k] for k in PREDICTOR_SETTINGS)
+        self.builder.request(self._generation, settings, self._snapshot, with_pitch)
 
-    def _snapshot(self, seconds: float):
+    def _snapshot(self, seconds: float, with_pitch: bool):
+        """((last wave index, last pitch index or None), waves, pitch) of the last seconds."""
         with self._hist_lock:
+            upto_p = (self._phist_index - 1) if with_pitch else None
             if not self._hist:
-                return self._hist_index - 1, []
+                return (self._hist_index - 1, upto_p), [], []
             newest = self._hist[-1][1]
-            items = [h for h in self._hist if h[1] >= newest - seconds]
+            items = [(t, v) for _, t, v in self._hist if t >= newest - seconds]
             upto = self._hist[-1][0]
-        return upto, [(t, v) for _, t, v in items]
+            pitch = ([(t, y) for _, t, y in self._phist if t >= newest - seconds]
+                     if with_pitch else [])
+        return (upto, upto_p), items, pitch
 
     def _engine_built(self, generation, settings, engine, upto, seconds) -> None:
         self._pending = (generation, settings, engine, upto, seconds)  # one assignment
@@ -451,11 +450,13 @@ class PredictorNode(Node):
     def _install_pending(self) -> None:
         """Data path: catch the new engine up with the newest samples and swap it in."""
         pending, self._pending = self._pending, None
-        generation, settings, engine, upto, seconds = pending
+        generation, settings, engine, (upto, upto_p), seconds = pending
         with self._hist_lock:
             missing = [(t, v) for i, t, v in self._hist if i > upto]
-        for t, v in missing:
-            engine.push(snap_to_grid(t, engine.dt) if math.isfinite(t) else t, v)
+            missing_p = ([(t, y) for i, t, y in self._phist if i > upto_p]
+                         if upto_p is not None else [])
+        engine.runner = self.runner
+        feed(engine, missing, missing_p)
         engine.counters = self.engine.counters  # one set of counters over the node's life
         engine.counters["reconfigurations"] += 1
         self.engine = engine
@@ -487,6 +488,7 @@ class PredictorNode(Node):
             t = snap_to_grid(t, self.engine.dt)
         for pred in self.engine.push(t, v):
             self._publish(pred)
+        self.runner.release()  # background work due at this sample: now, after publishing
         dt = time.perf_counter() - t0
         self._period_msgs += 1
         self._period_compute += dt
@@ -507,7 +509,6 @@ class PredictorNode(Node):
         msg.pose.covariance[PITCH_COV_INDEX] = pred.pitch_std_rad ** 2
         self.pub_pitch.publish(msg)
         self.published += 1
-        self.skill.add_prediction(target, theta, pred.pitch_std_rad)
         if self.p["publish_trajectory"]:
             self._publish_trajectory(pred)
 
@@ -531,7 +532,18 @@ class PredictorNode(Node):
 
     # ------------------------------------------------------ other inputs
     def _on_imu(self, msg: Imu) -> None:
-        self.skill.add_measurement(stamp_s(msg.header.stamp), imu_pitch(msg.orientation))
+        """Measured pitch: the engine scores its own earlier predictions (online skill) and
+        learns the model-error term of its std; kept for replay into rebuilt engines."""
+        t = stamp_s(msg.header.stamp)
+        y = imu_pitch(msg.orientation)
+        with self._hist_lock:
+            self._phist.append((self._phist_index, t, y))
+            self._phist_index += 1
+            while self._phist[0][1] < t - self._hist_keep_s or len(self._phist) > 200_000:
+                self._phist.popleft()
+        if self._pending is not None:
+            self._install_pending()
+        self.engine.push_pitch(t, y)
 
     def _on_velocity(self, msg: TwistStamped) -> None:
         v = float(msg.twist.linear.x)
@@ -577,8 +589,18 @@ class PredictorNode(Node):
             "wave_model_refits": st["wave_model_refits"],
         }
         values.update(st["counters"])
-        values["skill_window_s"] = self.skill.window_s
-        values.update(self.skill.report())
+        sk = st["online_skill"]
+
+        def num(x):
+            return math.nan if x is None else x
+
+        values.update({
+            "skill_window_s": s["skill_window_s"],
+            "skill_relative_rms_error": num(sk["relative_rms_error"]),
+            "skill_samples": sk["samples"], "skill_rms_error_rad": num(sk["rms_error_rad"]),
+            "skill_coverage_1sigma": num(sk["coverage_1sigma"]),
+            "skill_model_error_std_rad": sk["model_error_std_rad"],
+            "background_jobs_pending": st["background_jobs_pending"]})
         values["last_error"] = self.last_error
         no_input = self._last_input_wall is None or now - self._last_input_wall > 2.0
         if st["validity"] == "valid" and not no_input and not self.last_error:
@@ -598,6 +620,7 @@ class PredictorNode(Node):
 
     def close(self) -> None:
         self.builder.stop()
+        self.runner.shutdown(wait=False)
 
 
 def main(args=None) -> int:
