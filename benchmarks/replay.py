@@ -2,7 +2,7 @@
 
     cd /work/main && PYTHONPATH=$PWD AMENT_PREFIX_PATH=$PWD/.venv \\
         .venv/bin/python benchmarks/replay.py [--bag bags/carrier_ss6_20kn_head.mcap] \\
-        [--rates 200,100,50,20,10,5,2,1] [--repeat 2] [--input-queue-depth 50] [--json]
+        [--rates 200,100,70,50,20,10,5,2,1] [--repeat 2] [--input-queue-depth 50] [--json]
 
 The installed ``player`` plays the bag's /wave_height and /ship/imu from its first
 /wave_height sample to the end (~625 s of bag time, the trial's valid part) with /clock, at a
@@ -206,7 +206,7 @@ def run_once(bag: Path, prep: dict, rate: float, probe: Probe, env: dict, logs: 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--bag", type=Path, default=REPO / "bags" / "carrier_ss6_20kn_head.mcap")
-    ap.add_argument("--rates", default="200,100,50,20,10,5,2,1")
+    ap.add_argument("--rates", default="200,100,70,50,20,10,5,2,1")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--input-queue-depth", type=int, default=50)
     ap.add_argument("--json", action="store_true")

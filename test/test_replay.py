@@ -12,17 +12,19 @@ recorded /predicted_pitch must not collide with the live one); the predictor run
 * Nothing is lost: the predictor received every /wave_height message the player sent (its
   diagnostics counter), and the test received one prediction per valid grid instant.
 * Same numbers: every received prediction equals the offline streaming engine on the same
-  samples (abs 1e-9 rad); its std agrees with the engine fed the bag's pitch in stamp order
-  (``evaluate``'s online pitch) to 2 % (the model-error term depends on the exact interleaving
-  of /ship/imu and /wave_height arrivals, which DDS does not fix).
+  samples (abs 1e-9 rad; observed <= 4e-18); its std agrees with the engine fed the bag's
+  pitch in stamp order (``evaluate``'s online pitch) to 2 % (the model-error term could depend
+  on the interleaving of /ship/imu and /wave_height arrivals, which DDS does not fix; observed:
+  identical).
 * Same accuracy: the relative rms error of the received predictions, scored with
   ``evaluate``'s rule, equals ``evaluate`` on the same samples within 1e-6 (the node snaps
   on-grid stamps, the offline path interpolates them: differences ~1e-9); for the whole-bag
   replay it also equals ``ship-motion-predictor evaluate BAG --method hybrid`` on the bag and
   the figure bags/README.md states (within 1e-4: the README rounds to 4 decimals).
 
-Rate: ``RATE`` x real time, which benchmarks/replay.py found lossless on this machine with
-margin (it found loss-free replay up to 50x; see bags/README.md).
+Rate: ``RATE`` = 20x real time, with the predictor's /wave_height history depth raised to 1000
+for margin on a loaded CI machine; benchmarks/replay.py found replay lossless up to 50x with
+the shipped depth of 50 (losses from 100x).  About 100 s in all (34 s for the whole bag).
 """
 
 import math
