@@ -24,7 +24,8 @@ recorded /predicted_pitch must not collide with the live one); the predictor run
 
 Rate: ``RATE`` = 20x real time, with the predictor's /wave_height history depth raised to 1000
 for margin on a loaded CI machine; benchmarks/replay.py found replay lossless up to 50x with
-the shipped depth of 50 (losses from 100x).  About 100 s in all (34 s for the whole bag).
+the shipped depth of 50 (marginally: 3 samples lost in one run of five; losses from 70x)
+and up to 100x with depth 1000.  About 100 s in all (34 s for the whole bag).
 """
 
 import math
