@@ -17,6 +17,8 @@ Rates are tried from the highest down (``--rates``); the first rate at which ``-
 consecutive runs all lose nothing is the answer.  Reported per run: the nominal rate, the
 achieved speed-up (bag time covered by the predictions / wall time between the first and the
 last prediction received, i.e. the replay as a multiple of real time), messages lost.
+Every name the run uses (/wave_height, /ship/imu, /clock, /predicted_pitch, /diagnostics) is
+remapped (``-r``) under a namespace of its own, so other nodes on the domain cannot interfere.
 """
 
 from __future__ import annotations
@@ -49,8 +51,11 @@ def _exe(name: str) -> str:
                / "ship_motion_predictor" / name)
 
 
+NAMES = ("/wave_height", "/ship/imu", "/clock", "/predicted_pitch", "/diagnostics")
+
+
 class Probe:
-    def __init__(self):
+    def __init__(self, ns: str):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -79,8 +84,9 @@ class Probe:
                         if kv.key == "received":
                             self.received = int(kv.value)
 
-        self.node.create_subscription(PoseWithCovarianceStamped, "/predicted_pitch", on_pose, rel)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, rel)
+        self.node.create_subscription(PoseWithCovarianceStamped, f"{ns}/predicted_pitch",
+                                      on_pose, rel)
+        self.node.create_subscription(DiagnosticArray, f"{ns}/diagnostics", on_diag, rel)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
@@ -143,11 +149,12 @@ def prepare(bag: Path) -> dict:
 
 
 def run_once(bag: Path, prep: dict, rate: float, probe: Probe, env: dict, logs: Path,
-             queue_depth: int) -> dict:
+             queue_depth: int, ns: str) -> dict:
     probe.reset()
+    remap = [a for n in NAMES for a in ("-r", f"{n}:={ns}{n}")]
     f_pred = open(logs / f"predictor_{rate:g}.log", "w")
     pred = subprocess.Popen([
-        _exe("predictor"), "--ros-args", "-p", "use_sim_time:=true",
+        _exe("predictor"), "--ros-args", *remap, "-p", "use_sim_time:=true",
         "-p", f"speed_m_s:={prep['speed']!r}",
         "-p", f"heading_deg:={math.degrees(prep['heading'])!r}",
         "-p", f"probe_x_m:={prep['probe_x']!r}", "-p", "method:=hybrid", "-p", f"horizon_s:={H}",
@@ -163,7 +170,7 @@ def run_once(bag: Path, prep: dict, rate: float, probe: Probe, env: dict, logs: 
             raise RuntimeError(f"predictor not up: see {logs}")
         with open(logs / f"player_{rate:g}.log", "w") as f_play:
             player = subprocess.Popen([
-                _exe("player"), "--ros-args", "-p", f"bag_file:={bag}",
+                _exe("player"), "--ros-args", *remap, "-p", f"bag_file:={bag}",
                 "-p", "topics:=[/wave_height,/ship/imu]", "-p", f"rate:={rate}",
                 "-p", f"start_offset_s:={prep['offset']!r}", "-p", "publish_clock:=true",
                 "-p", "wait_for_subscribers:=1", "-p", "wait_timeout_s:=20.0"],
@@ -223,7 +230,8 @@ def main(argv=None) -> int:
     print(f"bag {args.bag.name}: {prep['span_s']:.0f} s of bag time from its first "
           f"/wave_height ({prep['n_sent']} samples, {len(prep['expected'])} valid predictions "
           f"offline); predictor input_queue_depth {args.input_queue_depth}", flush=True)
-    probe = Probe()
+    ns = f"/replay_bench_{os.getpid()}"  # names of our own, whoever else is on the domain
+    probe = Probe(ns)
     runs, best = [], None
     try:
         with tempfile.TemporaryDirectory(prefix="replay_bench_") as logs:
@@ -231,7 +239,7 @@ def main(argv=None) -> int:
                 ok = True
                 for _ in range(args.repeat):
                     r = run_once(args.bag, prep, rate, probe, env, Path(logs),
-                                 args.input_queue_depth)
+                                 args.input_queue_depth, ns)
                     runs.append(r)
                     print(f"  rate {rate:>6g}x: achieved {r['speedup']:6.1f}x real time in "
                           f"{r['wall_s']:.1f} s; /wave_height lost {r['wave_lost']}, "

@@ -22,6 +22,11 @@ recorded /predicted_pitch must not collide with the live one); the predictor run
   replay it also equals ``ship-motion-predictor evaluate BAG --method hybrid`` on the bag and
   the figure bags/README.md states (within 1e-4: the README rounds to 4 decimals).
 
+Isolation: the pytest session's ROS domain can be shared with stray nodes on a shared machine
+(a foreign /wave_height publisher once doubled the predictor's input), so each test remaps the
+names it uses -- /wave_height, /ship/imu, /clock, /predicted_pitch, /diagnostics -- under a
+namespace of its own with ROS remapping rules (``-r``) on both processes.
+
 Rate: ``RATE`` = 20x real time, with the predictor's /wave_height history depth raised to 1000
 for margin on a loaded CI machine; benchmarks/replay.py found replay lossless up to 50x with
 the shipped depth of 50 (marginally: 3 samples lost in one run of five; losses from 70x)
@@ -29,8 +34,9 @@ and up to 100x with depth 1000.  About 100 s in all (34 s for the whole bag).
 """
 
 import math
-import re
+import os
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +44,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 
 from ship_motion_predictor import bag_io  # noqa: E402
@@ -49,7 +56,8 @@ from ship_motion_predictor.nodes.predictor import snap_to_grid  # noqa: E402
 from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
 from ship_motion_predictor.transfer_function import load_transfer_function  # noqa: E402
 
-from test_predictor_node import RosProbe, pitch_of, stamp_of, wait_until  # noqa: E402
+from test_predictor_node import (RELIABLE, RosProbe, pitch_of, stamp_of,  # noqa: E402
+                                 wait_until)
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
@@ -111,30 +119,43 @@ def test_replay_through_predictor_matches_evaluate(bag, start_node, probe):
     sent = [(stamp_of(m), m.point.z) for lt, m in waves if lt >= bag_t0]
     assert len(sent) > 10 * (PARTIAL_S - 5)
 
-    poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch",
+    ns = f"/replay_{os.getpid()}_{uuid.uuid4().hex[:8]}"
+    names = ("/wave_height", "/ship/imu", "/clock", "/predicted_pitch", "/diagnostics")
+    remap = [a for n in names for a in ("-r", f"{n}:={ns}{n}")]
+    poses = probe.collect(PoseWithCovarianceStamped, f"{ns}/predicted_pitch",
                           transform=lambda m: (stamp_of(m), pitch_of(m),
                                                math.sqrt(m.pose.covariance[28])))
-    diags = probe.diagnostics("predictor")
-    pred = start_node("predictor", "--ros-args", "-p", "use_sim_time:=true",
+    diags = probe.collect(DiagnosticArray, f"{ns}/diagnostics", RELIABLE, transform=lambda m: [
+        (None, None, None, {kv.key: kv.value for kv in st.values})
+        for st in m.status if st.name.startswith("predictor")])
+    diags_flat = []
+
+    def received():
+        for _w, sts in diags[len(diags_flat):]:
+            diags_flat.extend(sts)
+        return int(diags_flat[-1][3]["received"]) if diags_flat else -1
+
+    pred = start_node("predictor", "--ros-args", *remap, "-p", "use_sim_time:=true",
                       "-p", f"speed_m_s:={speed!r}",
                       "-p", f"heading_deg:={math.degrees(heading)!r}",
                       "-p", f"probe_x_m:={probe_x!r}", "-p", "method:=hybrid",
                       "-p", f"horizon_s:={H}", "-p", "publish_trajectory:=false",
                       "-p", "input_queue_depth:=1000")
-    wait_until(lambda: diags, 30.0, "predictor up")
+    wait_until(lambda: received() >= 0, 30.0, "predictor up")
     span_s = (waves[-1][0] - bag_t0) / 1e9
     t_wall = time.monotonic()
-    player = start_node("player", "--ros-args", "-p", f"bag_file:={bag}",
+    player = start_node("player", "--ros-args", *remap, "-p", f"bag_file:={bag}",
                         "-p", "topics:=[/wave_height,/ship/imu]", "-p", f"rate:={RATE}",
                         "-p", f"start_offset_s:={offset_s!r}", "-p", "publish_clock:=true",
                         "-p", "wait_for_subscribers:=1", "-p", "wait_timeout_s:=20.0")
     assert player.proc.wait(span_s / RATE + 60) == 0, player.output()
     wall = time.monotonic() - t_wall
     assert "done: " in player.output()
-    wait_until(lambda: diags and int(diags[-1][3]["received"]) >= len(sent), 15.0,
+    wait_until(lambda: received() >= len(sent), 15.0,
                f"the predictor to receive all {len(sent)} /wave_height messages "
-               f"(has {diags[-1][3]['received'] if diags else '?'})")
-    assert int(diags[-1][3]["received"]) == len(sent)
+               f"(has {received()})")
+    time.sleep(1.5)  # a diagnostics period more: nothing beyond what was sent
+    assert received() == len(sent)
     assert pred.proc.poll() is None, pred.output()
 
     # the offline engine on the same samples, fed the bag's pitch in stamp order
