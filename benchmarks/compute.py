@@ -6,6 +6,14 @@
   ``hybrid`` the Kalman update of the AR(32) wave model, its forecast term and the periodic
   refits), after a warm-up; median and p99 (us) and the share of steps above 200 us.  Also
   with the measured pitch fed (``push_pitch`` per sample, online residuals), as in the node.
+  These steps include the periodic heavy work (AR refit, statistics, spike reference,
+  derived matrices: the engine's background jobs) run synchronously on the sample it falls
+  due at, as offline evaluation does.
+* Data path alone: the same steps with the background jobs in a worker thread
+  (``ThreadedRunner``, as the node runs them: released after the step, and the benchmark
+  lets a released job finish before the next step, as the ~100 ms between 10 Hz samples
+  do).  p99 and max over every step, excluding nothing (the steps that submit or apply a
+  job included); also the wall time of the jobs themselves and the waits for unfinished ones.
 * Offline evaluation: ``evaluation.evaluate`` of a 20-minute trial (streaming path, online
   pitch on, 13 horizons), as a multiple of real time.
 
@@ -28,23 +36,56 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 from ship_motion_predictor.evaluation import evaluate  # noqa: E402
-from ship_motion_predictor.streaming import StreamingConfig, StreamingPredictor  # noqa: E402
+from ship_motion_predictor.streaming import (StreamingConfig, StreamingPredictor,  # noqa: E402
+                                             ThreadedRunner, run_background_job)
+
+JOB_S: list = []
 
 
-def step_times(kernel, t, eta, pitch, method, with_pitch, warm=600):
-    eng = StreamingPredictor(kernel, StreamingConfig(method=method))
+def _timed_job(job):
+    t0 = time.perf_counter()
+    out = run_background_job(job)
+    JOB_S.append(time.perf_counter() - t0)
+    return out
+
+
+class _TimedThreadedRunner(ThreadedRunner):
+    """The node's runner; records the wall time of each job (in the worker)."""
+
+    last = None
+
+    def submit(self, fn, *args):
+        self.last = super().submit(_timed_job, *args)
+        return self.last
+
+
+def step_times(kernel, t, eta, pitch, method, with_pitch, warm=600, threaded=False):
+    runner = _TimedThreadedRunner(hold=True) if threaded else None
+    eng = StreamingPredictor(kernel, StreamingConfig(method=method), runner=runner)
     for i in range(warm):
         eng.push(t[i], eta[i])
         if with_pitch:
             eng.push_pitch(t[i], pitch[i])
+        if threaded:
+            runner.release()
+            if runner.last is not None:
+                runner.last.future.result()
+    JOB_S.clear()
     dts = np.empty(t.size - warm)
     clock = time.perf_counter
     for j, i in enumerate(range(warm, t.size)):
+        jobs = eng.counters["background_jobs"]
         t0 = clock()
         eng.push(t[i], eta[i])
         if with_pitch:
             eng.push_pitch(t[i], pitch[i])
+        if threaded:
+            runner.release()
         dts[j] = clock() - t0
+        if threaded and eng.counters["background_jobs"] != jobs:
+            runner.last.future.result()  # the idle time until the next sample at 10 Hz
+    if threaded:
+        runner.shutdown()
     return dts * 1e6, eng
 
 
@@ -69,6 +110,25 @@ def main(argv=None):
           f"default trial after a 60 s warm-up)\n")
     print(common.md_table(["method", "median (us)", "p99 (us)", "max (us)", "> 200 us (%)",
                            "steps"], rows))
+    rows = []
+    res["data_path"] = {}
+    for method in ("kernel", "hybrid"):
+        us, eng = step_times(kernel, t, eta, pitch, method, True, threaded=True)
+        key = f"{method} + pitch"
+        job_ms = np.array(JOB_S) * 1e3
+        med, p99 = float(np.median(us)), float(np.percentile(us, 99))
+        res["data_path"][key] = {
+            "median_us": med, "p99_us": p99, "max_us": float(us.max()), "steps": int(us.size),
+            "jobs": int(job_ms.size), "job_ms_median": float(np.median(job_ms)),
+            "job_ms_max": float(job_ms.max()),
+            "waits": int(eng.counters["background_waits"])}
+        rows.append([key, f"{med:.0f}", f"{p99:.0f}", f"{us.max():.0f}", job_ms.size,
+                     f"{np.median(job_ms):.1f}", f"{job_ms.max():.1f}",
+                     eng.counters["background_waits"]])
+    print("\nData path alone: the same steps with the background jobs in the node's worker "
+          "thread (p99/max over every step)\n")
+    print(common.md_table(["method", "median (us)", "p99 (us)", "max (us)", "jobs",
+                           "job median (ms)", "job max (ms)", "waits"], rows))
     rows = []
     res["offline"] = {}
     for method in ("kernel", "hybrid"):

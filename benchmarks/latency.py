@@ -13,7 +13,12 @@ process's monotonic clock.  The predictor's first ``tau_e`` + 10 s of data are s
 (it needs them before its predictions are valid), then ``--duration-s`` at ``--rate-hz``
 real time, over which latency and CPU (utime + stime from /proc/<pid>/stat) are measured.
 
+Also from the predictor's /diagnostics over the measured period: its own data-path time per
+input message (``compute_ms_max``: engine step + publishing, the maximum of each 1 s period),
+and its background jobs (periodic heavy work in a worker thread) and the waits for them.
+
 Goal (issue 4, section 5): predictor p99 - relay p99 < 1 ms; predictor CPU < 5 % of a core.
+The machine is shared: the relay's own p99 shows how much scheduling noise a run had.
 """
 
 from __future__ import annotations
@@ -97,6 +102,7 @@ def bench(args) -> dict:
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                                            "AMENT_PREFIX_PATH")})
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -127,6 +133,14 @@ def bench(args) -> dict:
                              qos)
     node.create_subscription(PoseWithCovarianceStamped, "/relay/predicted_pitch",
                              receiver("relay"), qos)
+    diag = {"measuring": False, "periods": []}
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.startswith("predictor") and diag["measuring"]:
+                diag["periods"].append({kv.key: kv.value for kv in st.values})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     stop = threading.Event()
@@ -160,6 +174,7 @@ def bench(args) -> dict:
             time.sleep(0.005)
         time.sleep(1.0)
         cpu0 = {n: cpu_seconds(p.pid) for n, p in (("pred", pred), ("relay", relay))}
+        diag["measuring"] = True
         w0 = time.monotonic()
         next_t = w0
         for k in range(n_warm, n_warm + n_meas):
@@ -178,6 +193,7 @@ def bench(args) -> dict:
         wall = time.monotonic() - w0
         cpu1 = {n: cpu_seconds(p.pid) for n, p in (("pred", pred), ("relay", relay))}
         time.sleep(1.0)
+        diag["measuring"] = False
     finally:
         stop.set()
         th.join(2.0)
@@ -206,6 +222,17 @@ def bench(args) -> dict:
     res["added_median_ms"] = res["predictor"]["median_ms"] - res["relay"]["median_ms"]
     res["median_ratio"] = res["predictor"]["median_ms"] / res["relay"]["median_ms"]
     res["p99_ratio"] = res["predictor"]["p99_ms"] / res["relay"]["p99_ms"]
+    periods = [d for d in diag["periods"] if d.get("compute_ms_max", "nan") != "nan"]
+    if periods:
+        cmax = np.array([float(d["compute_ms_max"]) for d in periods])
+        cmean = np.array([float(d["compute_ms_mean"]) for d in periods])
+        res["predictor_compute_ms"] = {"periods": int(cmax.size),
+                                       "mean": float(np.mean(cmean)),
+                                       "max_median": float(np.median(cmax)),
+                                       "max": float(cmax.max())}
+        last = diag["periods"][-1]
+        res["background"] = {k: int(last.get(k, -1)) for k in
+                             ("background_jobs", "background_waits", "wave_model_refits")}
     res["goal_met"] = bool(res["added_p99_ms"] < 1.0 and res["predictor_cpu_percent"] < 5.0)
     return res
 
@@ -242,6 +269,13 @@ def main(argv=None) -> int:
         pa = res["paired_added_ms"]
         print(f"  paired (same input, predictor receipt - relay receipt): median "
               f"{pa['median']:.3f} ms, p99 {pa['p99']:.3f} ms")
+        if "predictor_compute_ms" in res:
+            c, b = res["predictor_compute_ms"], res["background"]
+            print(f"  predictor data path per message (its diagnostics): mean {c['mean']:.3f} "
+                  f"ms, per-second max: median {c['max_median']:.3f} ms, largest "
+                  f"{c['max']:.3f} ms over {c['periods']} s; background jobs "
+                  f"{b['background_jobs']} (waits {b['background_waits']}), refits "
+                  f"{b['wave_model_refits']}")
     return 0
 
 

@@ -3,8 +3,10 @@
 The streaming path feeds :class:`~.streaming.StreamingPredictor` one sample at a time (the
 exact code the node runs).  The batch path resamples the whole record with ``np.interp`` and
 applies the same weight matrices as one FIR (a sliding-window mat-mul) -- for ``hybrid`` the
-Kalman forecaster is run sequentially over the grid (it is recursive) and its forecast term
-added per model version; on a clean record both paths agree to rounding.
+Kalman forecaster is run sequentially over the grid (it is recursive), each periodic refit
+installed at the grid sample the engine applies it (``background_delay_s`` after it fell
+due), and its forecast term added per model version; on a clean record both paths agree to
+rounding.
 
 Scores per horizon T (Kaplan's measure, the relative error sigma_eps / sigma_theta): the
 first tau_e + T seconds after the first wave sample and every invalid prediction are skipped;

@@ -33,6 +33,24 @@ i.e. the excess of the observed error over the analytic one is the model-error t
 pitch the analytic part is used alone.  ``online_skill()`` gives sqrt(E_w[e^2] / E_w[theta^2])
 per horizon.  Predictions themselves never depend on the pitch.
 
+Background work (the data path only does the mat-vecs): the periodic heavy work -- the AR
+refit of the wave model (Burg on 600 s + state space, every ``refit_interval_s``), the
+statistics refresh (autocovariance + noise floor, every ``stats_interval_s``), the spike
+reference refresh (median/MAD, every ``spike_refresh_s``) and the derived matrices
+(C = W_f @ G and the variances, :func:`derive`) -- is a pure function
+(:func:`run_background_job`) of a snapshot (:class:`BackgroundJob`: a copy of the needed
+history, the plan, the current model and statistics) taken after grid sample k, and its
+result is applied before grid sample k + D (D = ``background_delay_s`` / dt, >= 1).  A
+pluggable runner executes it: :class:`SynchronousRunner` (the default: offline evaluation,
+replay, tests; runs it at k) or :class:`ThreadedRunner` (the node: one worker thread; at
+k + D the engine takes the result, waiting only if it is not done, ``background_waits``).
+Since the result enters at the same grid sample either way, live, replay and offline runs
+give identical numbers.  The first model and statistics after a start or a long gap are
+computed inline at the sample that needs them (they gate the first valid prediction).
+Likewise the pitch scores of target instant g enter the model-error term at grid sample
+g + ``pitch_max_lag_s`` / dt, in order of g, so the std does not depend on how the pitch
+and wave streams interleave (see :meth:`StreamingPredictor.push_pitch`).
+
 Input hygiene: besides the absolute limits (|eta|, |d eta/dt|) a robust, scale-adaptive test
 rejects a sample farther than ``spike_mad_factor`` robust standard deviations (1.4826 MAD of the
 last ``spike_window_s`` of clean grid data) from that window's median (counter ``spike``); a run
@@ -527,6 +545,7 @@ class StreamingPredictor:
         self._res_n = np.zeros(n_h, dtype=np.int64)
         self._model_err = np.zeros(n_h)  # model-error variance term, rad^2
         self._model_err_on = False
+        self._model_err_all = False  # every horizon has residual_min_samples scores
 
     def push_pitch(self, stamp_s: float, pitch_rad: float) -> int:
         """Take one measured pitch sample (s, rad, bow-down +); returns the scores it made.
@@ -576,14 +595,19 @@ class StreamingPredictor:
         src = k - self._h_idx
         slots = src % self._n_slots
         ok = self._slot_k[slots] == src
-        if not ok.any():
+        if ok.all():  # the usual case: every horizon (hh = all, as a slice)
+            hh, ss = slice(None), slots
+            e = self._slot_traj[ss, self._h_idx] - y
+        elif not ok.any():
             return 0
-        hh = self._h_idx[ok]
-        ss = slots[ok]
-        e = self._slot_traj[ss, hh] - y
-        self._record(k, hh, e, self._slot_var[ss, hh], self._slot_sd[ss, hh], y)
+        else:
+            hh = self._h_idx[ok]
+            ss = slots[ok]
+            e = self._slot_traj[ss, hh] - y
+        self._record(k, hh, e, self._slot_var[ss, self._h_idx[hh]],
+                     self._slot_sd[ss, self._h_idx[hh]], y)
         self.counters["pitch_scored"] += 1
-        return int(hh.size)
+        return int(e.size)
 
     def _record(self, g: int, hh, e, v, sd, y: float) -> None:
         """Queue the scores (horizons hh) of target instant g for folding at g + lag."""
@@ -608,6 +632,12 @@ class StreamingPredictor:
     def _fold_into(self, sums, hh, e2, v, c, y2) -> None:
         w, se2, sv, sy2, sc, n = sums
         d = self._res_decay
+        if isinstance(hh, slice) or hh.size == w.size:  # all horizons: in place (same bits)
+            for a, x in ((w, 1.0), (se2, e2), (sv, v), (sy2, y2), (sc, c)):
+                a *= d
+                a += x
+            n += 1
+            return
         w[hh] = w[hh] * d + 1.0
         se2[hh] = se2[hh] * d + e2
         sv[hh] = sv[hh] * d + v
@@ -624,8 +654,9 @@ class StreamingPredictor:
                     self._res_n)
         any_ = False
         for r in rows:
-            hh = np.flatnonzero(self._q_has[r])
-            if hh.size:
+            has = self._q_has[r]
+            hh = slice(None) if has.all() else np.flatnonzero(has)
+            if isinstance(hh, slice) or hh.size:
                 self._fold_into(sums, hh, self._q_e2[r, hh], self._q_v[r, hh],
                                 self._q_c[r, hh], self._q_y2[r])
                 any_ = True
@@ -651,7 +682,11 @@ class StreamingPredictor:
             self._update_model_error()
 
     def _update_model_error(self) -> None:
+        if self._model_err_all:
+            np.maximum((self._res_e2 - self._res_v) / self._res_w, 0.0, out=self._model_err)
+            return
         ready = self._res_n >= self.config.residual_min_samples
+        self._model_err_all = bool(ready.all())
         if ready.any():
             w = np.where(ready, self._res_w, 1.0)
             self._model_err = np.where(ready, np.maximum((self._res_e2 - self._res_v) / w,

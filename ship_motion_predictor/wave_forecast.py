@@ -22,6 +22,11 @@ feeding the kernel a Kalman forecast of the wave for a few seconds ahead.  Here:
   fine ones.  The forecast-error covariance follows from the steady-state posterior P0:
   Cov = A P0 A^T + q Psi Psi^T (A rows H F^l, Psi the AR impulse response), interpolated alike.
 
+The fit is a pure function of the data (:func:`fit_ar_model`); with ``defer_refits`` the
+periodic refits are left to the caller (the streaming engine runs them as background jobs
+and installs each model a fixed number of grid samples later, :meth:`~KalmanWaveForecaster.
+install`); the first fit after a reset is always done in :meth:`~KalmanWaveForecaster.step`.
+
 The state is the (noisy) elevation itself, so a refit changes only F, Q and R and the running
 state and covariance stay meaningful.  Elevations are assumed zero-mean (the probe driver
 removes drift).
