@@ -23,6 +23,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402,F401
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
 
 from ship_motion_predictor.evaluation import evaluate, stream_predictions  # noqa: E402
 from ship_motion_predictor.kernel import pitch_kernel  # noqa: E402
@@ -33,6 +35,7 @@ from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
 from ship_motion_predictor.transfer_function import forrestal  # noqa: E402
 
 from test_predictor_node import RosProbe, pitch_of, stamp_of, wait_until  # noqa: E402
+from ship_motion_predictor.nodes.predictor import imu_pitch  # noqa: E402
 
 T0 = DEFAULT_START_STAMP_NS * 1e-9
 H = 6.0
@@ -57,6 +60,9 @@ def _run_chain(start_node, probe, duration_s, with_driver, time_scale):
     poses = probe.collect(PoseWithCovarianceStamped, "/predicted_pitch",
                           transform=lambda m: (stamp_of(m), pitch_of(m),
                                                math.sqrt(m.pose.covariance[28])))
+    imus = probe.collect(Imu, "/ship/imu", qos=QoSProfile(
+        depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+        transform=lambda m: (stamp_of(m), imu_pitch(m.orientation)))
     diags = probe.diagnostics("predictor")
     pred = start_node("predictor", "--ros-args", *SIM_TIME, "-p", f"horizon_s:={H}")
     driver = None
@@ -79,15 +85,16 @@ def _run_chain(start_node, probe, duration_s, with_driver, time_scale):
         if n is not None:
             assert n.proc.poll() is None, n.output()
             assert n.stop(signal.SIGINT) == 0
-    return waves, poses, diags
+    return waves, poses, diags, imus
 
 
-def _check_same_numbers(waves, poses):
+def _check_same_numbers(waves, poses, imus):
     """Per message: the node's numbers are the offline engine's on the same samples."""
     t, eta = np.array([w[1] for w in waves]).T
     t = np.array([snap_to_grid(x, 0.1) for x in t])  # as the node does
+    tp, yp = np.array([w[1] for w in imus]).T
     stamps, traj, stds, valid, _ = stream_predictions(t, eta, _kernel(),
-                                                      StreamingConfig(horizon_s=H))
+                                                      StreamingConfig(horizon_s=H), tp, yp)
     h = int(round(H / 0.1))
     expected = {round(s + H, 4): (traj[i, h], stds[i, h]) for i, s in enumerate(stamps)
                 if valid[i]}
@@ -104,8 +111,8 @@ def _check_same_numbers(waves, poses):
 
 def test_simulator_wave_sensor_predictor_chain(start_node, probe):
     duration, scale = 200.0, 8.0
-    waves, poses, diags = _run_chain(start_node, probe, duration, True, scale)
-    s, values = _check_same_numbers(waves, poses)
+    waves, poses, diags, imus = _run_chain(start_node, probe, duration, True, scale)
+    s, values = _check_same_numbers(waves, poses, imus)
     # arrival rate: 10 Hz of trial time = 80 messages per wall second at 8x
     wall = np.array([p[0] for p in poses])
     rate = (len(wall) - 1) / (wall[-1] - wall[0])
@@ -136,8 +143,8 @@ def test_simulator_wave_sensor_predictor_chain(start_node, probe):
 
 def test_simulator_predictor_chain_matches_offline_evaluation(start_node, probe):
     duration, scale = 160.0, 10.0
-    waves, poses, diags = _run_chain(start_node, probe, duration, False, scale)
-    s, values = _check_same_numbers(waves, poses)
+    waves, poses, diags, imus = _run_chain(start_node, probe, duration, False, scale)
+    s, values = _check_same_numbers(waves, poses, imus)
     # the test received the whole trial, so these are the offline numbers of the trial itself
     trial = simulate(TrialConfig(duration_s=duration))
     assert len(waves) == trial.t_s.size
