@@ -19,9 +19,11 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ORDER = ["paper_table.py", "accuracy_vs_horizon.py", "calibration.py", "real_water.py",
-         "compute.py", "latency.py", "heave_compensation.py", "recorder_throughput.py"]
-QUICK_FALLBACK = {"latency.py": ["--duration-s", "10"], "recorder_throughput.py": ["--seconds",
-                                                                                   "0.5"]}
+         "compute.py", "latency.py", "heave_compensation.py", "recorder_throughput.py",
+         "replay.py"]
+QUICK_FALLBACK = {"latency.py": ["--duration-s", "10"],
+                  "recorder_throughput.py": ["--seconds", "0.5"],
+                  "replay.py": ["--rates", "50,20", "--repeat", "1"]}
 
 
 def script_args(name: str, path: str, quick: bool, json_out: bool) -> list[str]:
