@@ -116,14 +116,7 @@ def check_metadata_matches_recording(path: Path, meta: dict, tol_rad: float = 1e
     from ship_motion_predictor import bag_io
     from ship_motion_predictor.simulator import SeaTrial, TrialConfig
 
-    cfg = TrialConfig(speed_m_s=float(meta["speed_m_s"]), heading_rad=float(meta["heading_rad"]),
-                      hs_m=float(meta["hs_m"]), tp_s=float(meta["tp_s"]),
-                      spectrum=meta["spectrum"], gamma=float(meta["gamma"]),
-                      spreading_s=float(meta["spreading_s"]), noise_m=float(meta["noise_m"]),
-                      duration_s=float(meta["duration_s"]), rate_hz=float(meta["rate_hz"]),
-                      seed=int(meta["seed"]), n_components=int(meta["n_components"]),
-                      mount_height_m=float(meta["mount_height_m"]),
-                      start_stamp_ns=int(meta["start_stamp_ns"]))
+    cfg = TrialConfig.from_metadata(meta)
     sea = SeaTrial(cfg)
     t, pitch = bag_io.read_pitch(path)
     t_rel = np.rint((t - cfg.start_stamp_ns * 1e-9) * cfg.rate_hz) / cfg.rate_hz

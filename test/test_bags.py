@@ -163,14 +163,7 @@ def test_trial_metadata_rebuilds_the_recorded_sea(path):
     from ship_motion_predictor.units import m_s_to_knots
 
     meta = bag_io.read_metadata(path)
-    cfg = TrialConfig(speed_m_s=float(meta["speed_m_s"]), heading_rad=float(meta["heading_rad"]),
-                      hs_m=float(meta["hs_m"]), tp_s=float(meta["tp_s"]),
-                      spectrum=meta["spectrum"], gamma=float(meta["gamma"]),
-                      spreading_s=float(meta["spreading_s"]), noise_m=float(meta["noise_m"]),
-                      duration_s=float(meta["duration_s"]), rate_hz=float(meta["rate_hz"]),
-                      seed=int(meta["seed"]), n_components=int(meta["n_components"]),
-                      mount_height_m=float(meta["mount_height_m"]),
-                      start_stamp_ns=int(meta["start_stamp_ns"]))
+    cfg = TrialConfig.from_metadata(meta)
     sea = SeaTrial(cfg)
     assert float(meta["probe_x_m"]) == sea.probe_x_m
     t0 = cfg.start_stamp_ns * 1e-9

@@ -17,6 +17,7 @@ This module is ROS-only glue; no physics here.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import threading
 import traceback
@@ -267,3 +268,16 @@ def run_node(node_factory: Callable[[], Any], args=None, executor_factory=None) 
             except Exception:  # noqa: BLE001
                 pass
     return code
+
+
+def install_stop_signals() -> dict:
+    """Turn SIGINT/SIGTERM into a flag (``flag["sig"]``) for nodes that must finish work (close a
+    bag) before exiting; use with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``."""
+    flag = {"sig": None}
+
+    def on_signal(signum, _frame):
+        flag["sig"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return flag

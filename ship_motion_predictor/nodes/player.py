@@ -36,6 +36,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rclpy.signals import SignalHandlerOptions
 
 from ship_motion_predictor import rosbag2_mcap as rb
+from .common import install_stop_signals
 
 NODE_NAME = "player"
 
@@ -285,13 +286,7 @@ class Player(Node):
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else argv
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"sig": None}
-
-    def on_signal(signum, _frame):
-        stop["sig"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = install_stop_signals()
     node = None
     try:
         try:

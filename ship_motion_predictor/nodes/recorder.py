@@ -39,6 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ship_motion_predictor import ros_messages
 from ship_motion_predictor import rosbag2_mcap as rb
+from .common import install_stop_signals
 
 NODE_NAME = "recorder"
 
@@ -361,13 +362,7 @@ def main(argv=None) -> int:
     # Writes beyond RLIMIT_FSIZE must fail with EFBIG rather than kill the process.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"sig": None}
-
-    def on_signal(signum, _frame):
-        stop["sig"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = install_stop_signals()
     node = None
     code = 0
     try:
