@@ -1,7 +1,9 @@
 # Two commands on a fresh Debian/Ubuntu machine with Python 3.10-3.13:
 #   make demo   -- the main job on its built-in default trial
 #   make test   -- the test suite
-PYTHON ?= $(shell for p in python3.12 python3.11 python3.13 python3.10 python3; do command -v $$p >/dev/null 2>&1 && { echo $$p; break; }; done)
+PYTHON ?= $(shell for p in python3 python3.12 python3.11 python3.13 python3.10; do \
+	$$p -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 13)' >/dev/null 2>&1 \
+	&& { echo $$p; break; }; done)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
@@ -9,6 +11,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 .PHONY: venv install demo test bench clean
 
 $(BIN)/python:
+	@test -n "$(PYTHON)" || { echo "need Python 3.10-3.13 (python3 on PATH)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
