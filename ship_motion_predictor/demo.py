@@ -6,7 +6,6 @@ long-crested, 5 cm probe noise, 20 minutes at 10 Hz.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from .units import knots_to_m_s

@@ -1053,7 +1053,6 @@ def recover(src: str | Path, dst: str | Path) -> dict:
     good_end = 8
     writer = None
     chunks = messages = 0
-    loose: list = []
 
     def ensure_writer():
         nonlocal writer

@@ -237,7 +237,6 @@ def test_file_size_limit_gives_clear_error_and_readable_file(start_node, ros_nod
 
 
 def test_player_options_remap_rate_loop_and_signal(start_node, ros_node, tmp_path):
-    from rclpy.qos import QoSProfile
     from sensor_msgs.msg import Imu
     from std_msgs.msg import Float64
 

@@ -24,7 +24,6 @@ import importlib
 import re
 import signal
 import sys
-import time
 
 import rclpy
 import rclpy.exceptions
