@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import rclpy
+import rclpy.exceptions
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -281,3 +282,12 @@ def install_stop_signals() -> dict:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     return flag
+
+
+def read_parameter(node, name: str):
+    """Value of a parameter declared without a default (e.g. a string array left unset): []."""
+    try:
+        value = node.get_parameter(name).value
+    except rclpy.exceptions.ParameterUninitializedException:
+        return []
+    return [] if value is None else value

@@ -36,7 +36,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rclpy.signals import SignalHandlerOptions
 
 from ship_motion_predictor import rosbag2_mcap as rb
-from .common import install_stop_signals
+from .common import install_stop_signals, read_parameter
 
 NODE_NAME = "player"
 
@@ -99,14 +99,6 @@ class PlayerError(Exception):
     def __init__(self, message, code=2):
         super().__init__(message)
         self.code = code
-
-
-def read_parameter(node: Node, name: str):
-    try:
-        value = node.get_parameter(name).value
-    except rclpy.exceptions.ParameterUninitializedException:
-        return []
-    return [] if value is None else value
 
 
 def parse_remaps(items) -> dict:

@@ -38,7 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ship_motion_predictor import ros_messages
 from ship_motion_predictor import rosbag2_mcap as rb
-from .common import install_stop_signals
+from .common import install_stop_signals, read_parameter
 
 NODE_NAME = "recorder"
 
@@ -134,14 +134,6 @@ def message_class(type_name: str):
 
 def is_hidden(topic: str) -> bool:
     return any(part.startswith("_") for part in topic.split("/") if part)
-
-
-def read_parameter(node: Node, name: str):
-    try:
-        value = node.get_parameter(name).value
-    except rclpy.exceptions.ParameterUninitializedException:
-        return []
-    return [] if value is None else value
 
 
 class Recorder(Node):
