@@ -89,3 +89,47 @@ def start_node(ros_env, tmp_path):
     yield _start
     for node in started:
         node.stop(signal.SIGKILL if node.proc.poll() is None else signal.SIGINT, timeout=5)
+
+
+def parameter_value(v):
+    """rcl_interfaces/ParameterValue of a Python bool, int, float or str."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    pv = ParameterValue()
+    if isinstance(v, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
+    elif isinstance(v, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
+    elif isinstance(v, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+    return pv
+
+
+def set_parameters(node, node_name, timeout=10.0, **values):
+    """SetParameters on ``node_name`` through ``node`` (spun by a background executor);
+    returns the SetParametersResult list, one per value."""
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParameters
+
+    cli = node.create_client(SetParameters, f"/{node_name}/set_parameters")
+    assert cli.wait_for_service(timeout_sec=timeout), "set_parameters service not found"
+    req = SetParameters.Request()
+    req.parameters = [Parameter(name=k, value=parameter_value(v)) for k, v in values.items()]
+    fut = cli.call_async(req)
+    end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < end:
+        time.sleep(0.02)
+    assert fut.done(), "set_parameters timed out"
+    node.destroy_client(cli)
+    return fut.result().results
+
+
+def stamp_header(msg, t_s: float, frame_id: str):
+    """Set ``msg.header`` to stamp ``t_s`` (s, rounded to the µs) and ``frame_id``; returns msg."""
+    us = int(round(t_s * 1e6))
+    msg.header.stamp.sec, rest = divmod(us, 1_000_000)
+    msg.header.stamp.nanosec = rest * 1000
+    msg.header.frame_id = frame_id
+    return msg

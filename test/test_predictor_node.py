@@ -18,9 +18,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
-from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rcl_interfaces.srv import GetParameters  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -33,6 +32,8 @@ from ship_motion_predictor.simulator import SeaTrial, TrialConfig  # noqa: E402
 from ship_motion_predictor.streaming import StreamingConfig  # noqa: E402
 from ship_motion_predictor.transfer_function import forrestal  # noqa: E402
 from ship_motion_predictor.units import knots_to_m_s  # noqa: E402
+
+from conftest import set_parameters, stamp_header  # noqa: E402
 
 T0 = 1_767_225_600.0
 DT = 0.1
@@ -85,24 +86,8 @@ class RosProbe:
 
     def set_parameters(self, node_name, **values):
         """SetParameters on ``node_name``: list of (successful, reason), one per value."""
-        cli = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        assert cli.wait_for_service(timeout_sec=10.0), "set_parameters service not found"
-        req = SetParameters.Request()
-        for name, v in values.items():
-            pv = ParameterValue()
-            if isinstance(v, bool):
-                pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
-            elif isinstance(v, float):
-                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
-            elif isinstance(v, int):
-                pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
-            else:
-                pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
-            req.parameters.append(ParameterMsg(name=name, value=pv))
-        fut = cli.call_async(req)
-        wait_until(fut.done, 10.0, "set_parameters reply")
-        self.node.destroy_client(cli)
-        return [(r.successful, r.reason) for r in fut.result().results]
+        return [(r.successful, r.reason)
+                for r in set_parameters(self.node, node_name, **values)]
 
     def get_parameter(self, node_name, name):
         cli = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
@@ -133,11 +118,7 @@ def wait_until(pred, timeout, what):
 
 
 def point(t_s, z):
-    msg = PointStamped()
-    us = int(round(t_s * 1e6))
-    msg.header.stamp.sec, rest = divmod(us, 1_000_000)
-    msg.header.stamp.nanosec = rest * 1000
-    msg.header.frame_id = "wave_probe"
+    msg = stamp_header(PointStamped(), t_s, "wave_probe")
     msg.point.z = float(z)
     return msg
 
@@ -172,11 +153,7 @@ def sea(seconds, seed=3, with_pitch=False):
 
 
 def imu(t_s, pitch_rad):
-    msg = Imu()
-    us = int(round(t_s * 1e6))
-    msg.header.stamp.sec, rest = divmod(us, 1_000_000)
-    msg.header.stamp.nanosec = rest * 1000
-    msg.header.frame_id = "base_link"
+    msg = stamp_header(Imu(), t_s, "base_link")
     msg.orientation.y = math.sin(0.5 * pitch_rad)
     msg.orientation.w = math.cos(0.5 * pitch_rad)
     return msg

@@ -12,6 +12,8 @@ import time
 import numpy as np
 import pytest
 
+from conftest import set_parameters
+
 TILT = math.radians(6.0)  # static bow-down pitch of the mount in these tests
 COS = math.cos(TILT)
 G = 9.80665
@@ -114,30 +116,7 @@ class Harness:
                   f"wave_sensor ready on {input_prefix} (compensation ok, input open)")
 
     def set_params(self, node_name, **values):
-        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-        from rcl_interfaces.srv import SetParameters
-
-        cli = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        assert cli.wait_for_service(timeout_sec=10.0)
-        req = SetParameters.Request()
-        for k, v in values.items():
-            pv = ParameterValue()
-            if isinstance(v, bool):
-                pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
-            elif isinstance(v, int):
-                pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
-            elif isinstance(v, float):
-                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
-            else:
-                pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
-            req.parameters.append(Parameter(name=k, value=pv))
-        fut = cli.call_async(req)
-        end = time.monotonic() + 10.0
-        while not fut.done() and time.monotonic() < end:
-            time.sleep(0.02)
-        assert fut.done(), "set_parameters timed out"
-        self.node.destroy_client(cli)
-        return fut.result().results
+        return set_parameters(self.node, node_name, **values)
 
     def close(self):
         self.executor.shutdown()
