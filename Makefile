@@ -1,6 +1,8 @@
 # On a fresh Debian/Ubuntu machine with Python 3.10-3.13:
 #   make demo   -- the main job on its built-in default trial
 #   make test   -- the test suite
+#   make test-fast -- the tests that start no process, need no DDS or root and take < 20 s
+#   make lint   -- ruff
 #   make display -- a recorded trial (BAG, RATE, PORT) through the predictor into the LSO display
 PYTHON ?= $(shell for p in python3 python3.12 python3.11 python3.13 python3.10; do \
 	$$p -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 13)' >/dev/null 2>&1 \
@@ -13,7 +15,9 @@ BAG    ?= bags/carrier_ss6_20kn_head.mcap
 RATE   ?= 1
 PORT   ?= 8765
 
-.PHONY: venv install demo test bench display clean
+FAST   := not ros and not process and not root and not slow
+
+.PHONY: venv install demo test test-fast test-profile lint bench display clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "need Python 3.10-3.13 (python3 on PATH)"; exit 1; }
@@ -24,7 +28,7 @@ $(BIN)/python:
 $(VENV)/.deps: $(BIN)/python setup.cfg
 	$(BIN)/pip install -q "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces \
 	    numpy scipy filterpy mcap mcap-ros2-support pyserial aiohttp matplotlib \
-	    pytest rosbags playwright colcon-common-extensions colcon-ros
+	    pytest rosbags playwright colcon-common-extensions colcon-ros ruff
 	touch $@
 
 venv: $(VENV)/.deps
@@ -38,6 +42,16 @@ demo: install
 
 test: install
 	cd test && ../$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# the markers are automatic (test/markers.py); test/profile.json holds a full run's durations
+test-fast: install
+	cd test && ../$(BIN)/python -m pytest -q -m "$(FAST)" $(PYTEST_ARGS)
+
+test-profile: install
+	cd test && ../$(BIN)/python -m pytest -q --write-profile $(PYTEST_ARGS)
+
+lint: venv
+	$(BIN)/ruff check .
 
 bench: install
 	$(BIN)/python benchmarks/run_all.py

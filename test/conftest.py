@@ -13,6 +13,13 @@ import time
 from pathlib import Path
 
 import pytest
+from markers import (  # noqa: F401  (the automatic markers' hooks)
+    pytest_addoption,
+    pytest_collection_modifyitems,
+    pytest_configure,
+    pytest_runtest_protocol,
+    pytest_terminal_summary,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"  # data files copied in with their licence notes (data/README.md)

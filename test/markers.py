@@ -1,0 +1,142 @@
+"""Automatic markers: ``ros``, ``process``, ``root`` and ``slow`` are set at collection, never
+by hand, so ``make test-fast`` (``-m "not ros and not process and not root and not slow"``)
+stays fast as the suite grows.
+
+- ``ros`` / ``process``: read from the source of the test and of the fixtures it uses
+  (rclpy, the node fixtures, subprocess, multiprocessing), and from ``profile.json``;
+- ``root``: the module needs network namespaces or checks for root;
+- ``slow``: ``profile.json`` says the test took more than ``SLOW_S``.
+
+``profile.json`` is what a full run measured (duration and whether a process was started)
+for every test; ``make test-profile`` writes it again. A run reports the tests that broke
+their marks (unmarked but slow, or starting a process) so the file can be refreshed.
+"""
+
+import inspect
+import json
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+PROFILE = Path(__file__).with_name("profile.json")
+SLOW_S = 20.0
+_PROCESS = re.compile(r"\b(subprocess|Popen|start_node|NodeProcess|multiprocessing|"
+                      r"ProcessPoolExecutor)\b")
+_ROS = re.compile(r"\b(rclpy|ros_env|start_node|probe|RosProbe)\b")
+_ROOT = re.compile(r"\b(geteuid|netns)\b")
+_NODE_FIXTURES = {"start_node"}
+_ROS_FIXTURES = {"ros_env", "start_node", "probe"}
+
+
+def static_marks(source: str, fixtures) -> set[str]:
+    """Marks read from the source of a test (and its fixtures) and the fixture names."""
+    marks = set()
+    fixtures = set(fixtures)
+    if _PROCESS.search(source) or fixtures & _NODE_FIXTURES:
+        marks.add("process")
+    if _ROS.search(source) or fixtures & _ROS_FIXTURES:
+        marks.add("ros")
+    return marks
+
+
+def module_marks(source: str) -> set[str]:
+    """Marks that hold for every test of a module."""
+    return {"root"} if _ROOT.search(source) else set()
+
+
+def profile_marks(nodeid: str, profile: dict) -> set[str]:
+    """Marks from a recorded run: the test's own entry, else its function's worst case."""
+    entries = [profile[nodeid]] if nodeid in profile else [
+        e for k, e in profile.items() if k.split("[")[0] == nodeid.split("[")[0]]
+    marks = set()
+    if any(e["duration_s"] > SLOW_S for e in entries):
+        marks.add("slow")
+    if any(e.get("process") for e in entries):
+        marks.add("process")
+    return marks
+
+
+def _source(obj) -> str:
+    try:
+        return inspect.getsource(obj)
+    except (OSError, TypeError):
+        return ""
+
+
+def _fixture_sources(item) -> str:
+    """Sources of the fixtures of ``item`` that live in this test folder."""
+    here = str(PROFILE.parent)
+    parts = []
+    for defs in item._fixtureinfo.name2fixturedefs.values():
+        func = defs[-1].func
+        if str(getattr(inspect.getmodule(func), "__file__", "")).startswith(here):
+            parts.append(_source(func))
+    return "\n".join(parts)
+
+
+def _load_profile() -> dict:
+    return json.loads(PROFILE.read_text()) if PROFILE.is_file() else {}
+
+
+def pytest_addoption(parser):
+    parser.addoption("--write-profile", action="store_true",
+                     help="write test/profile.json from this run's durations and processes")
+
+
+def pytest_configure(config):
+    config._smp_profile = _load_profile()
+    config._smp_seen = {}
+    original = subprocess.Popen.__init__
+
+    def traced_init(self, *args, **kwargs):
+        config._smp_spawned = True
+        original(self, *args, **kwargs)
+
+    subprocess.Popen.__init__ = traced_init
+    config._smp_spawned = False
+
+
+def pytest_collection_modifyitems(config, items):
+    profile = config._smp_profile
+    config._smp_collected = {item.nodeid for item in items}
+    module_cache = {}
+    for item in items:
+        mod = getattr(item, "module", None)
+        if mod not in module_cache:
+            module_cache[mod] = module_marks(_source(mod)) if mod else set()
+        func = getattr(item, "function", None)
+        marks = (static_marks(_source(func) + _fixture_sources(item), item.fixturenames)
+                 | module_cache[mod] | profile_marks(item.nodeid, profile))
+        for name in sorted(marks):
+            item.add_marker(getattr(pytest.mark, name))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    item.config._smp_spawned = False
+    t0 = time.monotonic()
+    yield
+    seen = item.config._smp_seen
+    seen[item.nodeid] = {"duration_s": round(time.monotonic() - t0, 2),
+                         "process": bool(item.config._smp_spawned),
+                         "marks": {m.name for m in item.iter_markers()}}
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    broken = [(k, v) for k, v in config._smp_seen.items()
+              if (v["duration_s"] > SLOW_S and "slow" not in v["marks"])
+              or (v["process"] and "process" not in v["marks"])]
+    if broken:
+        terminalreporter.write_sep("-", "tests outside their marks (make test-profile)")
+        for nodeid, v in broken:
+            terminalreporter.write_line(f"{nodeid}: {v['duration_s']:.1f} s, "
+                                        f"process {v['process']}")
+    if config.getoption("--write-profile") and config._smp_seen:
+        profile = {k: v for k, v in config._smp_profile.items() if k in config._smp_collected}
+        profile.update({k: {"duration_s": v["duration_s"], "process": v["process"]}
+                        for k, v in config._smp_seen.items()})
+        PROFILE.write_text(json.dumps(dict(sorted(profile.items())), indent=1) + "\n")
+        terminalreporter.write_line(f"wrote {PROFILE.name} ({len(profile)} tests)")
