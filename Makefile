@@ -1,6 +1,7 @@
 # On a fresh Debian/Ubuntu machine with Python 3.10-3.13:
 #   make demo   -- the main job on its built-in default trial
 #   make test   -- the test suite
+#   make docs   -- the documentation site (docs/_build/html/index.html)
 #   make display -- a recorded trial (BAG, RATE, PORT) through the predictor into the LSO display
 PYTHON ?= $(shell for p in python3 python3.12 python3.11 python3.13 python3.10; do \
 	$$p -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 13)' >/dev/null 2>&1 \
@@ -13,7 +14,7 @@ BAG    ?= bags/carrier_ss6_20kn_head.mcap
 RATE   ?= 1
 PORT   ?= 8765
 
-.PHONY: venv install demo test bench display clean
+.PHONY: venv install demo test bench docs display clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "need Python 3.10-3.13 (python3 on PATH)"; exit 1; }
@@ -42,9 +43,18 @@ test: install
 bench: install
 	$(BIN)/python benchmarks/run_all.py
 
+# Sphinx + MyST; warnings (broken links, anchors, references) are errors
+$(VENV)/.docs-deps: $(BIN)/python
+	$(BIN)/pip install -q sphinx myst-parser
+	touch $@
+
+docs: $(VENV)/.docs-deps
+	$(BIN)/sphinx-build -q -W --keep-going -b html docs docs/_build/html
+	@echo "docs: $(abspath docs/_build/html/index.html)"
+
 # player -> predictor -> lso_display on BAG; prints the URL; the end of the bag or Ctrl-C stops it
 display: install
 	$(BIN)/python -m ship_motion_predictor.app.display_demo $(BAG) --rate $(RATE) --port $(PORT)
 
 clean:
-	rm -rf build *.egg-info out
+	rm -rf build *.egg-info out docs/_build

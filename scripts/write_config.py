@@ -19,7 +19,12 @@ NODES = {"predictor": "predictor_params", "sea_simulator": "sea_simulator",
          "lso_display": "lso_display"}
 
 
-def _number(v) -> str:
+def specs(node: str):
+    """The ``PARAMS`` of ``node`` (the spec list its module declares)."""
+    return importlib.import_module(f"ship_motion_predictor.nodes.{NODES[node]}").PARAMS
+
+
+def number(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
@@ -48,7 +53,7 @@ def render(node: str, params, head: list[str]) -> str:
     for p in params:
         text = p.description + (f" [{p.unit}]" if p.unit else "")
         if p.range is not None:
-            text += f", range [{_number(p.range[0])}, {_number(p.range[1])}]"
+            text += f", range [{number(p.range[0])}, {number(p.range[1])}]"
         if p.choices:
             text += ", one of: " + ", ".join(map(str, p.choices))
         if p.read_only:
@@ -66,8 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args(argv)
     stale = []
-    for node, module in NODES.items():
-        params = importlib.import_module(f"ship_motion_predictor.nodes.{module}").PARAMS
+    for node in NODES:
+        params = specs(node)
         path = CONFIG / f"{node}.yaml"
         text = render(node, params, header(node, path))
         if args.check:

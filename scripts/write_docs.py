@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Write docs/nodes/_params_<node>.md, the parameter table of each node page, from the nodes'
+parameter specs (the same specs write_config.py turns into config/<node>.yaml); ``--check``
+exits 1 if a table differs (test/test_docs.py runs it)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from write_config import NODES, ROOT, number, specs  # noqa: E402
+
+TABLES = ROOT / "docs" / "nodes"
+
+
+def _cell(text: str) -> str:
+    """Markdown-safe table cell text."""
+    return text.replace("|", "\\|").replace("*", "\\*").replace("<", "&lt;")
+
+
+def _default(v) -> str:
+    if v == []:
+        return "unset"
+    if isinstance(v, bool):
+        return "`true`" if v else "`false`"
+    if isinstance(v, str):
+        return f"`{json.dumps(v)}`"
+    return f"`{number(v)}`"
+
+
+def _allowed(p) -> str:
+    if p.choices:
+        return ", ".join(f"`{c}`" for c in p.choices)
+    if p.range is not None:
+        return f"[{number(p.range[0])}, {number(p.range[1])}]"
+    return ""
+
+
+def render(node: str, params) -> str:
+    lines = [f"<!-- written by scripts/write_docs.py from the parameter specs of {node}; "
+             "do not edit -->", "",
+             "| parameter | default | unit | allowed | changes | meaning |",
+             "|---|---|---|---|---|---|"]
+    for p in params:
+        lines.append(f"| `{p.name}` | {_default(p.default)} | {_cell(p.unit)} | {_allowed(p)} | "
+                     f"{'start-up only' if p.read_only else 'live'} | {_cell(p.description)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--check", action="store_true")
+    args = ap.parse_args(argv)
+    stale = []
+    TABLES.mkdir(parents=True, exist_ok=True)
+    for node in NODES:
+        path = TABLES / f"_params_{node}.md"
+        text = render(node, specs(node))
+        if args.check:
+            if not path.is_file() or path.read_text() != text:
+                stale.append(path.name)
+        else:
+            path.write_text(text)
+    if stale:
+        print(f"docs parameter tables out of date (run scripts/write_docs.py): {', '.join(stale)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
