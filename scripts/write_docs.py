@@ -28,7 +28,10 @@ def _default(v) -> str:
         return "`true`" if v else "`false`"
     if isinstance(v, str):
         return f"`{json.dumps(v)}`"
-    return f"`{number(v)}`"
+    text = number(v)
+    if isinstance(v, float) and not any(c in text for c in ".en"):
+        text += ".0"  # a float parameter: give it as one
+    return f"`{text}`"
 
 
 def _allowed(p) -> str:
