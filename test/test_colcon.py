@@ -1,5 +1,5 @@
-"""The README's workspace route: ``colcon build`` in a fresh workspace, then nodes run from
-``install/`` the way ``ros2 run`` finds them.
+"""The documented workspace route (docs/getting_started.md): ``colcon build`` in a fresh
+workspace, then nodes run from ``install/`` the way ``ros2 run`` finds them.
 
 The checkout's files are copied to ``<tmp>/ws/src/ship_motion_predictor``; colcon (with
 colcon-ros, which reads ``ament_python`` from package.xml) builds it into ``install/`` (the
