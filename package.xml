@@ -24,11 +24,12 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-aiohttp</exec_depend>
-  <!-- Not in rosdep's base keys: install with pip (see README): filterpy, mcap, mcap-ros2-support -->
+  <!-- Not in rosdep's base keys: install with pip (see docs/getting_started.md): filterpy, mcap, mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
+    <rosdoc2>rosdoc2.yaml</rosdoc2>
   </export>
 </package>
