@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from write_config import NODES, ROOT, number, specs  # noqa: E402
+from write_config import NODES, ROOT, number, specs
 
 TABLES = ROOT / "docs" / "nodes"
 
@@ -43,8 +43,9 @@ def _allowed(p) -> str:
 
 
 def render(node: str, params) -> str:
-    lines = [f"<!-- written by scripts/write_docs.py from the parameter specs of {node}; "
-             "do not edit -->", "",
+    note = (f"<!-- written by scripts/write_docs.py from the parameter specs of {node}; "
+            "do not edit -->")
+    lines = [note, "",
              "| parameter | default | unit | allowed | changes | meaning |",
              "|---|---|---|---|---|---|"]
     for p in params:

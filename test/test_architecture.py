@@ -1,4 +1,4 @@
-"""The layer rules of ARCHITECTURE.md, checked on the source: imports point one way, rclpy only
+"""The layer rules of docs/architecture.md, checked on the source: imports point one way, rclpy only
 in nodes/, modules and nodes within their size limits."""
 
 import ast

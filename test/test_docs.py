@@ -57,7 +57,7 @@ def test_readme_is_a_front_page():
 
 def test_node_parameter_tables_are_written_from_the_parameter_specs():
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "write_docs.py"), "--check"],
-                       capture_output=True, text=True)
+                       check=False, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
