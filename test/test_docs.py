@@ -67,3 +67,11 @@ def test_every_node_page_includes_its_parameter_table():
         page = ROOT / "docs" / "nodes" / f"{node}.md"
         assert page.is_file(), f"no page for {node}"
         assert f"{table.name}" in page.read_text(), f"{page.name} does not include {table.name}"
+
+
+def test_readme_links_point_at_files_of_the_checkout():
+    text = (ROOT / "README.md").read_text()
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    assert links, "README.md links nowhere"
+    missing = [t for t in links if "://" not in t and not (ROOT / t).exists()]
+    assert not missing, f"README.md links to missing files: {missing}"
