@@ -5,7 +5,8 @@ stays fast as the suite grows.
 - ``ros`` / ``process``: read from the source of the test and of the fixtures it uses
   (rclpy, the node fixtures, subprocess, multiprocessing), and from ``profile.json``;
 - ``root``: the module needs network namespaces or checks for root;
-- ``slow``: ``profile.json`` says the test took more than ``SLOW_S``.
+- ``slow``: ``profile.json`` says the test used more than ``SLOW_S`` of CPU (its own process
+  and the ones it started) or more than ``SLOW_WALL_S`` of wall time.
 
 ``profile.json`` is what a full run measured (duration and whether a process was started)
 for every test; ``make test-profile`` writes it again. A run reports the tests that broke
@@ -14,6 +15,7 @@ their marks (unmarked but slow, or starting a process) so the file can be refres
 
 import inspect
 import json
+import os
 import re
 import subprocess
 import time
@@ -23,6 +25,7 @@ import pytest
 
 PROFILE = Path(__file__).with_name("profile.json")
 SLOW_S = 20.0
+SLOW_WALL_S = 60.0  # wall time is the machine's load as much as the test's; CPU time is not
 _PROCESS = re.compile(r"\b(subprocess|Popen|start_node|NodeProcess|multiprocessing|"
                       r"ProcessPoolExecutor)\b")
 _ROS = re.compile(r"\b(rclpy|ros_env|start_node|probe|RosProbe)\b")
@@ -52,7 +55,7 @@ def profile_marks(nodeid: str, profile: dict) -> set[str]:
     entries = [profile[nodeid]] if nodeid in profile else [
         e for k, e in profile.items() if k.split("[")[0] == nodeid.split("[")[0]]
     marks = set()
-    if any(e["duration_s"] > SLOW_S for e in entries):
+    if any(e["cpu_s"] > SLOW_S or e["duration_s"] > SLOW_WALL_S for e in entries):
         marks.add("slow")
     if any(e.get("process") for e in entries):
         marks.add("process")
@@ -75,6 +78,12 @@ def _fixture_sources(item) -> str:
         if str(getattr(inspect.getmodule(func), "__file__", "")).startswith(here):
             parts.append(_source(func))
     return "\n".join(parts)
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and of its waited-for children (s)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def _load_profile() -> dict:
@@ -117,26 +126,27 @@ def pytest_collection_modifyitems(config, items):
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     item.config._smp_spawned = False
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), _cpu_s()
     yield
     seen = item.config._smp_seen
     seen[item.nodeid] = {"duration_s": round(time.monotonic() - t0, 2),
+                         "cpu_s": round(_cpu_s() - c0, 2),
                          "process": bool(item.config._smp_spawned),
                          "marks": {m.name for m in item.iter_markers()}}
 
 
 def pytest_terminal_summary(terminalreporter, config):
     broken = [(k, v) for k, v in config._smp_seen.items()
-              if (v["duration_s"] > SLOW_S and "slow" not in v["marks"])
+              if (("slow" in profile_marks("x", {"x": v})) and "slow" not in v["marks"])
               or (v["process"] and "process" not in v["marks"])]
     if broken:
         terminalreporter.write_sep("-", "tests outside their marks (make test-profile)")
         for nodeid, v in broken:
-            terminalreporter.write_line(f"{nodeid}: {v['duration_s']:.1f} s, "
-                                        f"process {v['process']}")
+            terminalreporter.write_line(f"{nodeid}: {v['duration_s']:.1f} s wall, "
+                                        f"{v['cpu_s']:.1f} s CPU, process {v['process']}")
     if config.getoption("--write-profile") and config._smp_seen:
         profile = {k: v for k, v in config._smp_profile.items() if k in config._smp_collected}
-        profile.update({k: {"duration_s": v["duration_s"], "process": v["process"]}
+        profile.update({k: {key: v[key] for key in ("duration_s", "cpu_s", "process")}
                         for k, v in config._smp_seen.items()})
         PROFILE.write_text(json.dumps(dict(sorted(profile.items())), indent=1) + "\n")
         terminalreporter.write_line(f"wrote {PROFILE.name} ({len(profile)} tests)")

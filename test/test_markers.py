@@ -13,8 +13,8 @@ def test_profile_file_is_valid():
     assert profile, "test/profile.json is empty"
     for nodeid, entry in profile.items():
         assert "::" in nodeid, nodeid
-        assert set(entry) <= {"duration_s", "process"}, nodeid
-        assert entry["duration_s"] >= 0.0
+        assert set(entry) == {"duration_s", "cpu_s", "process"}, nodeid
+        assert entry["duration_s"] >= 0.0 and entry["cpu_s"] >= 0.0
 
 
 def test_static_rules():
@@ -29,10 +29,14 @@ def test_static_rules():
 
 
 def test_marks_from_profile():
-    profile = {"test_a.py::test_long": {"duration_s": 31.0, "process": False},
-               "test_a.py::test_spawns": {"duration_s": 0.5, "process": True},
-               "test_a.py::test_quick": {"duration_s": 0.1, "process": False}}
+    profile = {"test_a.py::test_long": {"duration_s": 31.0, "cpu_s": 30.2, "process": False},
+               "test_a.py::test_wait": {"duration_s": 75.0, "cpu_s": 1.0, "process": False},
+               "test_a.py::test_loaded": {"duration_s": 40.0, "cpu_s": 4.0, "process": False},
+               "test_a.py::test_spawns": {"duration_s": 0.5, "cpu_s": 0.4, "process": True},
+               "test_a.py::test_quick": {"duration_s": 0.1, "cpu_s": 0.1, "process": False}}
     assert markers.profile_marks("test_a.py::test_long", profile) == {"slow"}
+    assert markers.profile_marks("test_a.py::test_wait", profile) == {"slow"}
+    assert markers.profile_marks("test_a.py::test_loaded", profile) == set()
     assert markers.profile_marks("test_a.py::test_spawns", profile) == {"process"}
     assert markers.profile_marks("test_a.py::test_quick", profile) == set()
     # a parametrized case is judged by its own entry, else by its function's worst case
