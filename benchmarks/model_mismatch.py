@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from dataclasses import asdict
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -143,7 +144,7 @@ def run_engines(trial, model_kernel, true_kernel):
         valid = np.isfinite(traj[:, 0])
         out[f"{name} cpu_us"] = cpu[valid & np.isfinite(cpu)] * 1e6
         if method == "adaptive":
-            out["adaptive_status"] = eng.status()["adaptive"]
+            out["adaptive_status"] = asdict(eng.status().adaptive)
             out["job_us"] = np.array(runner.seconds) * 1e6
     return out
 

@@ -80,7 +80,7 @@ def engine_soak(hours: float) -> list[dict]:
                      "valid_predictions": valid,
                      "long_gaps": c["long_gaps"] - before["long_gaps"],
                      "background_waits": c["background_waits"],
-                     "skill_6s": engine.status()["online_skill"]["relative_rms_error"],
+                     "skill_6s": engine.status().online_skill.relative_rms_error,
                      "wall_s": round(time.perf_counter() - t0, 1)})
         print(json.dumps(rows[-1]), file=sys.stderr)
     return rows

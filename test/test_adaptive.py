@@ -102,7 +102,7 @@ def test_equals_the_prior_with_no_data(sea):
     ad, out, _ = run(sea, steps=500)
     rows = np.arange(k0, k0 + 501)
     np.testing.assert_array_equal(out[rows], prior[rows])
-    assert ad.status()["state"] == "learning"
+    assert ad.status().state == "learning"
 
 
 def test_converges_to_the_known_correction(sea, learnt):
@@ -113,13 +113,13 @@ def test_converges_to_the_known_correction(sea, learnt):
         assert rel(prior, truth, rows, h) > 0.3  # the prior is 15 % / 0.25 rad off ...
         assert rel(out, truth, rows, h) < 0.1 * rel(prior, truth, rows, h), h  # ... not it
     s = ad.status(6.0)
-    assert s["state"] == "adapted" and s["skill_vs_prior"] < 0.2
-    assert s["effective_samples"] > 3000 and 0.2 < s["correction_size"] < 0.6
+    assert s.state == "adapted" and s.skill_vs_prior < 0.2
+    assert s.effective_samples > 3000 and 0.2 < s.correction_size < 0.6
     # the transfer-function part alone (no pitch history: a NaN every 10 s < L = 12 s)
     holes = truth.copy()
     holes[::100] = np.nan
     ad_r, out_r, _ = run(sea, pitch=holes, config=AdaptiveConfig(fill_s=0.0))
-    assert ad_r.status()["counters"]["reduced_steps"] > 0.95 * (k1 - k0)
+    assert ad_r.status().counters["reduced_steps"] > 0.95 * (k1 - k0)
     for h in (0, 30, 60, 90):
         assert rel(out_r, truth, rows, h) < 0.3 * rel(prior, truth, rows, h), h
 
@@ -135,7 +135,7 @@ def test_rejects_outliers_in_the_measured_pitch(sea, learnt):
     rows = np.arange(k1 - 3000, k1 - N_H)
     for h in (0, 30, 60):
         assert rel(out, truth, rows, h) < 1.2 * rel(clean, truth, rows, h) + 0.005, h
-    c = ad.status()["counters"]
+    c = ad.status().counters
     assert c["pitch_outliers"] >= 50
     # without the rejection the spikes enter the pitch history and the model
     loose = AdaptiveConfig(outlier_sigma=1e9, huber_sigma=1e9)
@@ -150,7 +150,7 @@ def test_frozen_imu_and_gaps_are_not_learnt_from(sea):
     frozen[a:a + 600] = frozen[a]  # one minute of a frozen IMU
     frozen[a + 1500:a + 1530] = np.nan  # a 3-s gap
     ad, out, _ = run(sea, pitch=frozen, steps=4000)
-    c = ad.status()["counters"]
+    c = ad.status().counters
     assert c["pitch_frozen"] >= 590 and c["pitch_invalid"] == 30
     assert c["targets_missing"] >= 590 + 30
     assert c["reduced_steps"] >= 600 + 120  # no pitch history: the r-only model
@@ -170,7 +170,7 @@ def test_falls_back_to_the_prior_when_the_ship_changes(sea):
     far = ad.h_c >= 80  # 8..12 s: there the old correction is now worse than the prior
     off = np.flatnonzero(~active[a - k0:, far].any(axis=1))
     assert off.size and off[0] < 1200, off[:1]  # all fell back within 2 minutes
-    assert ad.status()["counters"]["fallbacks"] >= far.sum()
+    assert ad.status().counters["fallbacks"] >= far.sum()
     k = a + off[0]
     unused = ~active[k - k0]
     np.testing.assert_array_equal(out[k][ad.h_c[unused]], prior[k][ad.h_c[unused]])

@@ -14,6 +14,7 @@ from ship_motion_predictor.deck.forecast import WindowCaller, deck_forecast, mot
 from ship_motion_predictor.deck.landing_window import RED, WindowSettings, assess
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
+from ship_motion_predictor.engine.status import OnlineSkill
 from ship_motion_predictor.physics import transfer_function as tfm
 from ship_motion_predictor.physics.kernel import heave_kernel
 from ship_motion_predictor.physics.units import knots_to_m_s
@@ -97,7 +98,7 @@ def test_no_heave_kernel_no_deck_forecast():
 
 
 class SkillEngine:
-    """An engine stand-in whose online skill is a given dict (counts the look-ups)."""
+    """An engine stand-in whose online skill is a given one (counts the look-ups)."""
 
     def __init__(self, skill):
         self.skill = skill
@@ -113,9 +114,9 @@ HS = [0.0, 2.0, 4.0, 6.0, 8.0, 10.0]
 
 
 def skill(err):
-    return {"horizons_s": HS, "relative_rms_error": [0.1, 0.2, 0.3, 0.35, 0.4, 0.45],
-            "samples": [500] * 6, "rms_error_rad": err, "stated_std_rad": [1.0] * 6,
-            "model_error_std_rad": [0.0] * 6}
+    return OnlineSkill(HS, [0.1, 0.2, 0.3, 0.35, 0.4, 0.45], rms_error_rad=err,
+                       stated_std_rad=[1.0] * 6, model_error_std_rad=[0.0] * 6,
+                       samples=[500] * 6)
 
 
 def test_trust_needs_skill_and_a_std_that_covers_the_error():

@@ -87,10 +87,10 @@ def test_learns_the_transfer_function_error(mismatch):
     assert min(hyb[:3]) > 0.30, hyb  # the model really is wrong
     assert ada[0] < 0.04 and ada[1] < 0.05 and ada[2] < 0.16 and ada[3] < 0.25, ada
     assert all(a < 0.7 * h for a, h in zip(ada, hyb)), (ada, hyb)
-    st = eng.status()["adaptive"]
-    assert st["state"] == "adapted" and st["active_horizons"] == 13
-    assert st["skill_vs_prior"] < 0.6 and st["correction_size"] > 0.1
-    assert st["counters"]["fallbacks"] == 0
+    st = eng.status().adaptive
+    assert st.state == "adapted" and st.active_horizons == 13
+    assert st.skill_vs_prior < 0.6 and st.correction_size > 0.1
+    assert st.counters["fallbacks"] == 0
 
 
 def test_std_stays_calibrated(mismatch):
@@ -115,7 +115,7 @@ def test_bad_motion_data_does_not_wreck_the_model(mismatch):
     y[spikes] += math.radians(5.0) * rng.choice([-1.0, 1.0], 30)
     y[6000:6400] = y[6000]  # frozen
     eng, b_traj, _ = run(trial, kernel, "adaptive", pitch=y)
-    c = eng.status()["adaptive"]["counters"]
+    c = eng.status().adaptive.counters
     assert c["pitch_outliers"] >= 25 and c["pitch_frozen"] >= 390, c
     truth = trial["pitch"]
     rows = np.arange(7000, truth.size)
@@ -178,9 +178,9 @@ def test_a_rebuilt_engine_keeps_what_was_learnt(mismatch):
 def test_reconfigure_switches_the_correction_on_and_off(short_trial):
     _, kernel = short_trial
     eng = StreamingPredictor(kernel, StreamingConfig(method="hybrid"))
-    assert eng.adaptive is None and "adaptive" not in eng.status()
+    assert eng.adaptive is None and eng.status().adaptive is None
     eng.reconfigure(method="adaptive")
-    assert eng.adaptive is not None and eng.status()["adaptive"]["state"] == "prior"
+    assert eng.adaptive is not None and eng.status().adaptive.state == "prior"
     eng.reconfigure(method="kernel")
     assert eng.adaptive is None
     with pytest.raises(ValueError, match="transfer function"):

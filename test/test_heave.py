@@ -175,8 +175,8 @@ def test_pitch_is_bit_identical_with_and_without_heave(method):
     np.testing.assert_array_equal([p.trajectory_rad for p in a], [p.trajectory_rad for p in b])
     np.testing.assert_array_equal([p.trajectory_std_rad for p in a],
                                   [p.trajectory_std_rad for p in b])
-    assert sa == sb or np.array_equal(np.array(sa["rms_error_rad"], float),
-                                      np.array(sb["rms_error_rad"], float), equal_nan=True)
+    assert sa == sb or np.array_equal(np.array(sa.rms_error_rad, float),
+                                      np.array(sb.rms_error_rad, float), equal_nan=True)
     assert a[-1].heave_m is None and a[-1].rate_error is None
     assert b[-1].heave_trajectory_m.shape == b[-1].trajectory_rad.shape
     refill = b[0]

@@ -2,6 +2,7 @@
 fail-closed cases, the contract's key values and the trust horizon from online skill."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from ship_motion_predictor.deck.deck_points import (
 from ship_motion_predictor.deck.landing_window import (
     AMBER, DEFAULT_LIMITS, GREEN, LEVELS, RED, VALUE_KEYS, Limit, WindowSettings, assess,
     inside_intervals, symmetric, trust_horizon)
+from ship_motion_predictor.engine.status import OnlineSkill
 
 DT = 0.1
 H = np.arange(0, 301) * DT  # 0 .. 30 s
@@ -180,41 +182,40 @@ def test_values_follow_the_contract():
 def test_trust_horizon_from_online_skill():
     hs = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     rel = [0.05, 0.1, 0.2, 0.3, 0.45, 0.55, 0.4]  # dips again at 6 s: not trusted
-    assert trust_horizon({"horizons_s": hs, "relative_rms_error": rel}) == 4.0
-    assert trust_horizon({"horizons_s": hs, "relative_rms_error": rel}, threshold=0.6) == 6.0
+    assert trust_horizon(OnlineSkill(hs, rel)) == 4.0
+    assert trust_horizon(OnlineSkill(hs, rel), threshold=0.6) == 6.0
     rel_nan = [0.05, 0.1, math.nan, 0.1, 0.1, 0.1, 0.1]
-    assert trust_horizon({"horizons_s": hs, "relative_rms_error": rel_nan}) == 1.0
-    few = {"horizons_s": hs, "relative_rms_error": rel, "samples": [500] * 3 + [20] * 4}
+    assert trust_horizon(OnlineSkill(hs, rel_nan)) == 1.0
+    few = OnlineSkill(hs, rel, samples=[500] * 3 + [20] * 4)
     assert trust_horizon(few) == 2.0
-    assert trust_horizon({"horizons_s": hs, "relative_rms_error": [None] * 7}) == 0.0
-    shuffled = {"horizons_s": hs[::-1], "relative_rms_error": rel[::-1]}
+    assert trust_horizon(OnlineSkill(hs, [None] * 7)) == 0.0
+    shuffled = OnlineSkill(hs[::-1], rel[::-1])
     assert trust_horizon(shuffled) == 4.0
     with pytest.raises(ValueError):
-        trust_horizon({"horizons_s": hs, "relative_rms_error": rel[:3]})
+        trust_horizon(OnlineSkill(hs, rel[:3]))
 
 
 def test_trust_horizon_stops_where_the_error_outgrows_the_published_std():
     """The k-sigma margin is only as good as the std: a horizon whose measured rms error is
     more than 1.2 x the published std (analytic plus model-error term) is not trusted, even
-    with skill; the model-error term counts; no std in the dict: the skill test alone."""
+    with skill; the model-error term counts; no std in the skill: the skill test alone."""
     hs = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     rel = [0.05, 0.1, 0.2, 0.3, 0.35, 0.4, 0.45]
     err = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     std = [1.0, 1.0, 0.9, 0.85, 0.8, 1.0, 1.0]  # 1 / 0.8 = 1.25 > 1.2 at 4 s
-    skill = {"horizons_s": hs, "relative_rms_error": rel, "rms_error_rad": err,
-             "stated_std_rad": std}
-    assert trust_horizon({"horizons_s": hs, "relative_rms_error": rel}) == 6.0
+    skill = OnlineSkill(hs, rel, rms_error_rad=err, stated_std_rad=std)
+    assert trust_horizon(OnlineSkill(hs, rel)) == 6.0
     assert trust_horizon(skill) == 3.0  # 1 / 0.85 = 1.18 passes, 1.25 does not
     assert trust_horizon(skill, max_std_ratio=1.3) == 6.0
     assert trust_horizon(skill, max_std_ratio=None) == 6.0
     assert trust_horizon(skill, max_std_ratio=1.1) == 1.0  # 1 / 0.9 = 1.11
     # the model-error term published with the std: sqrt(0.8^2 + 0.6^2) = 1.0
-    extra = dict(skill, model_error_std_rad=[0.0, 0.0, 0.6, 0.6, 0.6, 0.0, 0.0])
+    extra = replace(skill, model_error_std_rad=[0.0, 0.0, 0.6, 0.6, 0.6, 0.0, 0.0])
     assert trust_horizon(extra) == 6.0
-    nan_std = dict(skill, stated_std_rad=[1.0, math.nan] + std[2:])
+    nan_std = replace(skill, stated_std_rad=[1.0, math.nan] + std[2:])
     assert trust_horizon(nan_std) == 0.0
     with pytest.raises(ValueError):
-        trust_horizon(dict(skill, stated_std_rad=std[:3]))
+        trust_horizon(replace(skill, stated_std_rad=std[:3]))
 
 
 def test_window_rules_trusted_and_trusted_start():

@@ -392,11 +392,11 @@ def test_measured_pitch_online_skill_and_std_as_offline(start_node, probe):
         assert std == pytest.approx(expected[key][1], rel=1e-9)
         with_term += abs(std / expected[key][2] - 1.0) > 1e-6
     assert with_term > 100  # the model-error term is in the published std
-    sk = eng.status()["online_skill"]
-    assert int(last["skill_samples"]) == sk["samples"] > 400
+    sk = eng.status().online_skill
+    assert int(last["skill_samples"]) == sk.samples > 400
     for key in ("relative_rms_error", "rms_error_rad", "coverage_1sigma",
                 "model_error_std_rad"):
-        assert float(last[f"skill_{key}"]) == pytest.approx(sk[key], rel=1e-5), key
+        assert float(last[f"skill_{key}"]) == pytest.approx(getattr(sk, key), rel=1e-5), key
     assert 0.0 < float(last["skill_coverage_1sigma"]) <= 1.0
     assert float(last["skill_window_s"]) == 600.0
 
@@ -405,7 +405,7 @@ def test_measured_pitch_online_skill_and_std_as_offline(start_node, probe):
     assert ok, reason
     wait_until(lambda: diags[-1][3]["horizon_s"] == "3", 10.0, "diagnostics horizon 3 s")
     _, _, _, _, eng3 = offline(waves, horizon_s=3.0, pitch=pitches, engine=True)
-    assert int(diags[-1][3]["skill_samples"]) == eng3.status()["online_skill"]["samples"] > 400
+    assert int(diags[-1][3]["skill_samples"]) == eng3.status().online_skill.samples > 400
     # method change: a different predictor, its residuals start afresh
     [(ok, reason)] = probe.set_parameters("predictor", method="kernel")
     assert ok, reason
@@ -443,12 +443,12 @@ def test_adaptive_box_ship_as_offline(start_node, probe):
     stamps, traj, stds, valid, eng = offline(waves, method="adaptive", pitch=pitches,
                                              engine=True, tf=box)
     assert_published_as_offline(poses, stamps, traj, stds, valid)
-    st = eng.status()["adaptive"]
-    assert st["state"] in ("partly adapted", "adapted") and st["active_horizons"] > 0
-    assert last["method"] == "adaptive" and last["adaptive_state"] == st["state"]
+    st = eng.status().adaptive
+    assert st.state in ("partly adapted", "adapted") and st.active_horizons > 0
+    assert last["method"] == "adaptive" and last["adaptive_state"] == st.state
     assert last["transfer_function"] == box.name
-    assert float(last["adaptive_effective_samples"]) == pytest.approx(st["effective_samples"])
-    assert int(last["adaptive_learn_jobs"]) == st["counters"]["learn_jobs"] > 100
+    assert float(last["adaptive_effective_samples"]) == pytest.approx(st.effective_samples)
+    assert int(last["adaptive_learn_jobs"]) == st.counters["learn_jobs"] > 100
     # the deck trajectory goes out for every full prediction (adaptive's own std can be below
     # the analytic one; the joint heave-pitch covariance follows it: a failing callback once)
     assert len(decks) == len(poses) - eng.counters["warm_predictions"] > 1000

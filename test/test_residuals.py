@@ -31,12 +31,12 @@ def test_push_pitch_scores_earlier_predictions_exactly(kernel):
         made = np.nonzero(valid)[0]
         made = made[made + h < t.size]
         e = traj[made, h] - pitch[made + h]
-        assert sk["samples"][h] == made.size
-        assert sk["rms_error_rad"][h] == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-9)
-        assert sk["relative_rms_error"][h] == pytest.approx(
+        assert sk.samples[h] == made.size
+        assert sk.rms_error_rad[h] == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-9)
+        assert sk.relative_rms_error[h] == pytest.approx(
             np.sqrt(np.mean(e ** 2) / np.mean(pitch[made + h] ** 2)), rel=1e-9)
-    st = eng.status()["online_skill"]
-    assert st["horizon_s"] == pytest.approx(6.0) and st["samples"] == sk["samples"][60]
+    st = eng.status().online_skill
+    assert st.horizon_s == pytest.approx(6.0) and st.samples == sk.samples[60]
     assert eng.counters["pitch_received"] == t.size and eng.counters["pitch_rejected"] == 0
 
 
@@ -53,10 +53,10 @@ def test_push_pitch_hygiene_and_interpolation(kernel):
     assert eng.counters["pitch_rejected"] == 3
     n = eng.push_pitch(t[672] + 0.05, pitch[672])  # interpolated to grid 671 and 672
     assert n == 2 * eng.n_h  # every horizon of both grid instants had a valid prediction
-    assert eng.online_skill()["samples"][0] == 2
+    assert eng.online_skill().samples[0] == 2
     # a pitch sample after a gap > max_gap_s starts afresh (no interpolation across it)
     assert eng.push_pitch(t[690], pitch[690]) == eng.n_h
-    assert eng.online_skill()["samples"][0] == 3
+    assert eng.online_skill().samples[0] == 3
 
 
 def test_push_pitch_does_not_change_predictions_and_fixes_short_crested_std(kernel):
@@ -98,11 +98,11 @@ def test_reconfigure_resets_online_residuals(kernel):
     for ti, ei, pi in zip(t[:600], eta[:600], pitch[:600]):
         eng.push(ti, ei)
         eng.push_pitch(ti, pi)
-    assert eng.online_skill()["samples"][0] > 0
+    assert eng.online_skill().samples[0] > 0
     eng.reconfigure(horizon_s=3.0)  # same predictor: scores kept
-    assert eng.online_skill()["samples"][0] > 0
+    assert eng.online_skill().samples[0] > 0
     eng.reconfigure(method="hybrid")
-    assert eng.online_skill()["samples"][0] == 0
+    assert eng.online_skill().samples[0] == 0
 
 
 def test_online_std_does_not_depend_on_pitch_and_wave_interleaving(kernel):
@@ -122,5 +122,5 @@ def test_online_std_does_not_depend_on_pitch_and_wave_interleaving(kernel):
         assert eng.online_skill() == e0.online_skill()
         assert eng.counters["pitch_late"] == 0
     sk = e0.online_skill()
-    assert all(0.0 <= c <= 1.0 for c in sk["coverage_1sigma"])
-    assert e0.status()["online_skill"]["coverage_1sigma"] == sk["coverage_1sigma"][60]
+    assert all(0.0 <= c <= 1.0 for c in sk.coverage_1sigma)
+    assert e0.status().online_skill.coverage_1sigma == sk.coverage_1sigma[60]

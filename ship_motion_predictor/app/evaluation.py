@@ -13,7 +13,7 @@ skipping the first tau_e + T seconds and every invalid prediction.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import asdict, replace
 from typing import Callable
 
 import numpy as np
@@ -267,7 +267,7 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
     res["scored_window"] = scored_window(t_wave, score_from_s)
     res["counters"] = dict(engine.counters)
     if online_pitch:
-        res["online_skill"] = engine.online_skill()
+        res["online_skill"] = asdict(engine.online_skill())
     if t_heave is not None and t_heave.size >= 2:
         z, z_std = (np.array(a).reshape(-1, engine.n_h) for a in zip(*heave_rows))
         res.update(heave_score(stamps, z, valid, horizons, t_heave, true_heave, cfg,

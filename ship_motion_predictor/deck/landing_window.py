@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..engine.status import OnlineSkill
 from ..physics.units import FOOT_M
 from .deck_points import GLIDE_SLOPE_RAD, DeckTrajectory
 
@@ -256,26 +257,21 @@ def _describe(traj: DeckTrajectory, lim: Limit, i: int, k: float) -> str:
     return f"{lim.name} {v * scale:+.2f} {unit} {where} limit {bound * scale:+.2f} {unit}"
 
 
-def trust_horizon(skill: dict, threshold: float = DEFAULT_TRUST_THRESHOLD,
+def trust_horizon(skill: OnlineSkill, threshold: float = DEFAULT_TRUST_THRESHOLD,
                   min_samples: int = 100,
                   max_std_ratio: float | None = DEFAULT_MAX_STD_RATIO) -> float:
-    """Largest horizon h (s) such that every horizon <= h has, from at least ``min_samples``
-    scores, relative rms error <= ``threshold`` and (``max_std_ratio`` not None, and the dict
-    has ``rms_error_rad`` and ``stated_std_rad``) rms error <= max_std_ratio x the published
-    std, sqrt(stated_std^2 + model_error_std^2) (the analytic std plus the model-error term
-    when the engine has turned it on): the k-sigma margin is only as good as the std, so a
-    horizon where the measured error outgrows it is not trusted.  ``skill``: a
-    ``StreamingPredictor.online_skill()``-like dict (``horizons_s``, ``relative_rms_error``,
-    optionally ``samples``, ``rms_error_rad``, ``stated_std_rad``, ``model_error_std_rad``);
-    0 when none."""
-    hs = [float(x) for x in skill["horizons_s"]]
-    rel = _floats(skill["relative_rms_error"])
-    n = skill.get("samples")
-    err, std = skill.get("rms_error_rad"), skill.get("stated_std_rad")
+    """Largest horizon h (s) such that every horizon <= h has relative rms error <=
+    ``threshold`` from >= ``min_samples`` scores, and rms error <= ``max_std_ratio`` x the
+    published std, sqrt(stated_std^2 + model_error_std^2): the k-sigma margin is only as good
+    as the std.  A check whose lists ``skill`` lacks (None) is skipped; 0 when none."""
+    hs = [float(x) for x in skill.horizons_s]
+    rel = _floats(skill.relative_rms_error)
+    n = skill.samples
+    err, std = skill.rms_error_rad, skill.stated_std_rad
     check_std = max_std_ratio is not None and err is not None and std is not None
     if check_std:
         err, std = _floats(err), _floats(std)
-        extra = skill.get("model_error_std_rad")
+        extra = skill.model_error_std_rad
         if extra is not None and len(extra) == len(std):
             std = [math.hypot(a, b) for a, b in zip(std, _floats(extra))]
     if (len(rel) != len(hs) or (n is not None and len(n) != len(hs))

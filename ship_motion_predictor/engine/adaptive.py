@@ -31,9 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adaptive_learning import LEARN_COUNTS, LearnJob, LearnState, learn, settings_from
+from .adaptive_learning import (LEARN_COUNTS, LearnJob, LearnState, LearnTarget, learn,
+                                settings_from)
 from .adaptive_regressors import (NO_INSTANT, GridRing, block_sums, correction_kernels,
                                   interpolation_rows, kernel_rows, pitch_bank)
+from .status import AdaptiveHorizons, AdaptiveStatus
 
 
 @dataclass
@@ -88,6 +90,17 @@ class _Done:
 
     def result(self):
         return self.value
+
+
+@dataclass(slots=True)
+class NowcastErrors:
+    """Running sums of the measured pitch's errors against the published nowcast (the spike
+    screen's reference)."""
+
+    weight: float = 0.0  #: EW weight (skill_fast_s)
+    e2: float = 0.0  #: EW squared error, clipped at the outlier bound, rad^2
+    count: int = 0  #: errors seen
+    outlier_share: float = 0.0  #: EW share beyond the outlier bound (outlier_rate_s)
 
 
 class AdaptiveCorrection:
@@ -150,7 +163,8 @@ class AdaptiveCorrection:
         n_s = self.n_h + self.d_u + 1
         self._slot_k = np.full(n_s, NO_INSTANT, dtype=np.int64)
         self._X = np.zeros((n_s, self.n_c, self.p))
-        self._store = np.zeros((3, n_s, self.n_c))  # prior p_c, correction, published corr.
+        # per slot and coarse horizon: the prior p_c, the correction, the one published
+        self._prior, self._corr, self._pub = (np.zeros((n_s, self.n_c)) for _ in range(3))
         self._now = [0.0] * n_s  # published nowcast (fine horizon 0)
         self._slot_list = [int(NO_INSTANT)] * n_s  # _slot_k as a list (scalar access)
         self._n_s = n_s
@@ -158,9 +172,7 @@ class AdaptiveCorrection:
         self._pitch, self._p0 = GridRing(size), GridRing(size)
         self._screened = self._last_k = int(NO_INSTANT)
         self._frozen_run = self._fill_run = 0
-        # nowcast errors of the measured pitch: EW weight, EW e^2 (clipped), count, EW share
-        # beyond the outlier bound
-        self._nc = [0.0, 0.0, 0, 0.0]
+        self._nc = NowcastErrors()
         self._last_y = math.nan
 
     def reconfigure(self, kernel, carry: float = 0.0) -> None:
@@ -238,7 +250,7 @@ class AdaptiveCorrection:
             ratio = np.where(st.active, st.rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
-        self._store[0, s], self._store[1, s], self._store[2, s] = prior_traj[self.h_c], corr, pub
+        self._prior[s], self._corr[s], self._pub[s] = prior_traj[self.h_c], corr, pub
         self._now[s] = float(traj[0])
         self._p0.put(k, float(prior_traj[0]), bool(np.isfinite(prior_traj[0])))
         if k % self.solve_every == 0:
@@ -273,9 +285,9 @@ class AdaptiveCorrection:
         if sel.size == 0:
             return 0
         s = slots[sel]
-        prior, corr, pub = self._store[:, s, sel]
-        self._targets.append((self._pitch.v[g % self._pitch.size], sel, self._X[s, sel],
-                              prior, corr, pub))
+        self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel,
+                                         self._X[s, sel], self._prior[s, sel],
+                                         self._corr[s, sel], self._pub[s, sel]))
         return int(sel.size)
 
     def snapshot(self) -> LearnJob:
@@ -295,7 +307,7 @@ class AdaptiveCorrection:
         first = g - self._max_fill - 1
         if self._screened + 1 < first:  # instants never screened (no steps): unusable
             ring.bad = max(ring.bad, first - 1)
-        nc = self._nc  # EW weight, EW e^2 (clipped), count, EW share beyond the bound
+        nc = self._nc
         for j in range(max(self._screened + 1, first), g + 1):
             if not ring.has(j):
                 continue
@@ -303,13 +315,13 @@ class AdaptiveCorrection:
             known = self._slot_list[s] == j
             if known and ring.valid(j):
                 e2 = (ring.value(j) - self._now[s]) ** 2
-                lim2 = c.outlier_sigma**2 * nc[1] / nc[0] if nc[2] >= 50 else math.inf
+                lim2 = c.outlier_sigma**2 * nc.e2 / nc.weight if nc.count >= 50 else math.inf
                 over = e2 > lim2
-                nc[3] = self._lam_r * nc[3] + (1.0 - self._lam_r) * over
-                nc[0] = self._lam_nc * nc[0] + 1.0
-                nc[1] = self._lam_nc * nc[1] + min(e2, lim2)
-                nc[2] += 1
-                if over and nc[3] < c.change_rate:
+                nc.outlier_share = self._lam_r * nc.outlier_share + (1.0 - self._lam_r) * over
+                nc.weight = self._lam_nc * nc.weight + 1.0
+                nc.e2 = self._lam_nc * nc.e2 + min(e2, lim2)
+                nc.count += 1
+                if over and nc.outlier_share < c.change_rate:
                     ring.invalidate(j, pending=True)
                     self.counters["pitch_outliers"] += 1
             if ring.valid(j):
@@ -321,15 +333,16 @@ class AdaptiveCorrection:
                 ring.invalidate(j)
         self._screened = max(self._screened, g)
 
-    def status(self, horizon_s: float | None = None) -> dict:
+    def status(self, horizon_s: float | None = None) -> AdaptiveStatus:
         """Diagnostics: state, effective samples, correction size and skill against the prior
         (sqrt of EW mean squares, per coarse horizon; ``horizon_s`` picks one for the summary)."""
         st = self.state
-        S = st.S
+        sk = st.skill
+        seen = sk.weight > 0
         with np.errstate(invalid="ignore", divide="ignore"):
-            skill = np.where(S[0] > 0, np.sqrt(S[1] / S[2]), np.nan)
-            size = np.where(S[0] > 0, np.sqrt(S[5] / S[4]), np.nan)
-            rms = np.where(S[0] > 0, np.sqrt(S[1] / S[0]), np.nan)
+            skill = np.where(seen, np.sqrt(sk.shadow_e2 / sk.prior_e2), np.nan)
+            size = np.where(seen, np.sqrt(sk.correction2 / sk.pitch2), np.nan)
+            rms = np.where(seen, np.sqrt(sk.shadow_e2 / sk.weight), np.nan)
         if st.active.any():
             state = "adapted" if st.active.all() else "partly adapted"
         elif st.counts["fallbacks"]:
@@ -337,12 +350,12 @@ class AdaptiveCorrection:
         else:
             state = "learning" if st.updates.any() else "prior"
         i = int(np.argmin(np.abs(self.h_c * self.dt - (horizon_s or 0.0))))
-        return {"state": state, "horizon_s": float(self.h_c[i] * self.dt),
-                "effective_samples": float(st.n[i]), "skill_vs_prior": float(skill[i]),
-                "correction_size": float(size[i]), "rms_error_rad": float(rms[i]),
-                "active": bool(st.active[i]), "active_horizons": int(st.active.sum()),
-                "per_horizon": {"horizons_s": (self.h_c * self.dt).tolist(),
-                                "skill_vs_prior": skill.tolist(),
-                                "effective_samples": st.n.tolist(),
-                                "active": st.active.tolist()},
-                "counters": {**self.counters, **{k: st.counts[k] for k in LEARN_COUNTS}}}
+        per_horizon = AdaptiveHorizons((self.h_c * self.dt).tolist(), skill.tolist(),
+                                       st.n.tolist(), st.active.tolist())
+        return AdaptiveStatus(
+            state=state, horizon_s=float(self.h_c[i] * self.dt),
+            effective_samples=float(st.n[i]), skill_vs_prior=float(skill[i]),
+            correction_size=float(size[i]), rms_error_rad=float(rms[i]),
+            active=bool(st.active[i]), active_horizons=int(st.active.sum()),
+            per_horizon=per_horizon,
+            counters={**self.counters, **{k: st.counts[k] for k in LEARN_COUNTS}})

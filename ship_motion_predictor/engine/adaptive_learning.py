@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,6 +47,47 @@ class LearnSettings:
     leave_skill: float
 
 
+def _row(i: int, doc: str) -> property:
+    return property(lambda self: self.rows[i], doc=doc)
+
+
+@dataclass(frozen=True)
+class SkillSums:
+    """EW sums per coarse horizon, the rows of one (9, n_c) array updated together per target
+    (errors clipped at the outlier bound): six with the ``skill_s`` memory, three with
+    ``skill_fast_s``."""
+
+    rows: np.ndarray  #: (9, n_c)
+
+    weight = _row(0, "EW weight (skill_s)")
+    shadow_e2 = _row(1, "EW e_s^2, the shadow error of the correction, rad^2")
+    prior_e2 = _row(2, "EW e_p^2, the prior's error, rad^2")
+    published_e2 = _row(3, "EW error^2 of the published prediction, rad^2")
+    pitch2 = _row(4, "EW theta_m^2, rad^2")
+    correction2 = _row(5, "EW correction^2, rad^2")
+    fast_weight = _row(6, "EW weight (skill_fast_s)")
+    fast_shadow_e2 = _row(7, "EW e_s^2 (skill_fast_s), rad^2")
+    fast_prior_e2 = _row(8, "EW e_p^2 (skill_fast_s), rad^2")
+
+    @classmethod
+    def empty(cls, n_c: int) -> SkillSums:
+        return cls(np.zeros((9, n_c)))
+
+    def copy(self) -> SkillSums:
+        return SkillSums(self.rows.copy())
+
+
+class LearnTarget(NamedTuple):
+    """The measured pitch of one instant g and what the horizons c that predicted g stored."""
+
+    pitch_rad: float  #: theta_m(g)
+    horizons: np.ndarray  #: indices c
+    x: np.ndarray  #: (n, p) regressors
+    prior: np.ndarray  #: (n,) prior p_c
+    correction: np.ndarray  #: (n,) the correction as computed then (shadow)
+    published: np.ndarray  #: (n,) the correction published
+
+
 @dataclass
 class LearnState:
     """What the learning owns; replaced as a whole when a job's result is installed."""
@@ -55,8 +97,7 @@ class LearnState:
     n: np.ndarray  #: (n_c,) effective samples
     beta: np.ndarray  #: (n_c, p)
     beta_r: np.ndarray  #: (n_c, p), on the r columns alone
-    S: np.ndarray  #: (9, n_c) EW sums: weight, e_s^2, e_p^2, e_published^2, theta_m^2, corr^2
-    #: (skill_s memory), then weight, e_s^2, e_p^2 with the short memory skill_fast_s
+    skill: SkillSums  #: the skill sums
     updates: np.ndarray  #: (n_c,) targets taken (ages the prior)
     rate: np.ndarray  #: (n_c,) EW share of targets beyond the outlier bound
     active: np.ndarray  #: (n_c,) bool, correction used
@@ -65,45 +106,47 @@ class LearnState:
     rms: np.ndarray = None  #: (n_c,) rms shadow error, skill_fast_s memory (the std where active)
 
     def __post_init__(self):
-        w = np.maximum(self.S[0], 1e-300)
-        self.bound = np.where(self.S[0] > 0, 3.0 * np.sqrt(self.S[4] / w), np.inf)
-        self.rms = np.sqrt(self.S[7] / np.maximum(self.S[6], 1e-300))
+        sk = self.skill
+        w = np.maximum(sk.weight, 1e-300)
+        self.bound = np.where(sk.weight > 0, 3.0 * np.sqrt(sk.pitch2 / w), np.inf)
+        self.rms = np.sqrt(sk.fast_shadow_e2 / np.maximum(sk.fast_weight, 1e-300))
 
     @classmethod
     def empty(cls, n_c: int, p: int) -> "LearnState":
         z = np.zeros
-        return cls(z((n_c, p, p)), z((n_c, p)), z(n_c), z((n_c, p)), z((n_c, p)), z((9, n_c)),
+        return cls(z((n_c, p, p)), z((n_c, p)), z(n_c), z((n_c, p)), z((n_c, p)),
+                   SkillSums.empty(n_c),
                    z(n_c, np.int64), z(n_c), z(n_c, bool))
 
     def scaled(self, carry: float) -> "LearnState":
         """The sums x ``carry`` (a reconfiguration keeps part of what was learnt)."""
         return replace(self, A=self.A * carry, b=self.b * carry, n=self.n * carry,
-                       active=np.zeros_like(self.active), S=self.S * 0.0,
+                       active=np.zeros_like(self.active), skill=SkillSums(self.skill.rows * 0.0),
                        updates=np.zeros_like(self.updates), rate=np.zeros_like(self.rate),
                        counts=dict(self.counts))
 
 
 @dataclass
 class LearnJob:
-    """A snapshot: the installed state and the targets stored since, in order, each
-    (theta_m, horizons c, x (n, p), prior p_c (n,), correction (n,), published corr. (n,))."""
+    """A snapshot: the installed state and the targets stored since, in order."""
 
     state: LearnState
-    targets: list
+    targets: list[LearnTarget]
     settings: LearnSettings
 
 
 def learn(job: LearnJob) -> LearnState:
     """Fold the targets into a copy of the state, then solve for beta (pure)."""
     st, c = job.state, job.settings
-    A, b, n, S = st.A.copy(), st.b.copy(), st.n.copy(), st.S.copy()
+    A, b, n, sk = st.A.copy(), st.b.copy(), st.n.copy(), st.skill.copy()
     updates, rate, active = st.updates.copy(), st.rate.copy(), st.active.copy()
     counts = dict(st.counts)
     for y, sel, x, prior, shadow, pub in job.targets:
         e_p = y - prior
         e_s, e_pub = e_p - shadow, e_p - pub
         warm = updates[sel] >= 50
-        scale = np.sqrt(np.where(warm, S[1, sel] / np.maximum(S[0, sel], 1e-300), np.inf))
+        scale = np.sqrt(np.where(warm, sk.shadow_e2[sel] / np.maximum(sk.weight[sel], 1e-300),
+                                 np.inf))
         lim = c.outlier_sigma * scale
         over = np.abs(e_s) > lim
         rate[sel] = c.lam_r * rate[sel] + (1.0 - c.lam_r) * over
@@ -112,6 +155,7 @@ def learn(job: LearnJob) -> LearnState:
         # every target enters the skill sums, its errors clipped at the outlier bound (a
         # lasting change then shows), only the others the model (Huber weighted)
         e2 = np.minimum(np.array([e_s, e_p, e_pub]) ** 2, lim**2)
+        S = sk.rows  # all nine rows at once (SkillSums)
         S[:, sel] = np.array([c.lam_s] * 6 + [c.lam_f] * 3)[:, None] * S[:, sel] + np.array(
             [np.ones(sel.size), *e2, np.full(sel.size, y * y), shadow**2, np.ones(sel.size),
              e2[0], e2[1]])
@@ -126,15 +170,15 @@ def learn(job: LearnJob) -> LearnState:
             counts["updates"] += 1
         updates[sel] += 1
         was = active[sel]
-        slow = S[1, sel] / np.maximum(S[2, sel], 1e-300)
-        fast = S[7, sel] / np.maximum(S[8, sel], 1e-300)
+        slow = sk.shadow_e2[sel] / np.maximum(sk.prior_e2[sel], 1e-300)
+        fast = sk.fast_shadow_e2[sel] / np.maximum(sk.fast_prior_e2[sel], 1e-300)
         now = (updates[sel] >= c.min_samples) & np.where(
             was, fast < c.leave_skill**2, np.maximum(slow, fast) < c.enter_skill**2)
         counts["fallbacks"] += int(np.sum(was & ~now))
         active[sel] = now
     prior = c.prior_samples * np.exp(-updates * c.dt / c.prior_memory_s)
     beta, beta_r = solve(A, b, n, prior, c.ridge, c.n_r)
-    return LearnState(A, b, n, beta, beta_r, S, updates, rate, active, counts)
+    return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts)
 
 
 def solve(A, b, n, prior_weight, ridge: float, n_r: int) -> tuple[np.ndarray, np.ndarray]:

@@ -28,6 +28,7 @@ from .input_gate import CountedStamps, InputGate
 from .plan import Plan, RecordStatistics, build_plan, derive
 from .predictions import refilling_prediction, valid_prediction
 from .residuals import OnlineResiduals
+from .status import EngineStatus, OnlineSkill
 from .warm_start import WarmStart, run_warm_job
 from .wave_forecast import KalmanWaveForecaster
 
@@ -152,24 +153,21 @@ class StreamingPredictor:
         return self.buffer.ring.size + sum(kf.x.size + kf.P.size
                                            for kf in self.forecaster._filters)
 
-    def status(self) -> dict:
+    def status(self) -> EngineStatus:
         """State, counters and the online skill at the configured horizon (cheap)."""
         hi = self._plan.horizon_index
         h_s = float(self._plan.horizons_s[hi])
-        return {"validity": self.validity, "method": self.method, "horizon_s": h_s,
-                "input_interval_s": self.gate.interval,
-                "buffered_s": self.buffer.filled * self.dt,
-                "wave_model_refits": self.forecaster.refits, "counters": dict(self.counters),
-                "background_jobs_pending": len(self.schedule.pending),
-                "online_skill": {"horizon_s": h_s, **self.residuals.skill_at(hi)},
-                **({"adaptive": self.adaptive.status(h_s)} if self.adaptive else {})}
+        return EngineStatus(
+            validity=self.validity, method=self.method, horizon_s=h_s,
+            input_interval_s=self.gate.interval, buffered_s=self.buffer.filled * self.dt,
+            wave_model_refits=self.forecaster.refits, counters=dict(self.counters),
+            background_jobs_pending=len(self.schedule.pending),
+            online_skill=self.residuals.skill_at(hi, h_s),
+            adaptive=self.adaptive.status(h_s) if self.adaptive else None)
 
-    def online_skill(self, pending: bool = True) -> dict:
+    def online_skill(self, pending: bool = True) -> OnlineSkill:
         """Running (EW) scores per horizon from :meth:`push_pitch`; NaN where none yet.
 
-        ``relative_rms_error`` = sqrt(E_w[e^2] / E_w[theta^2]) (Kaplan's measure, online),
-        ``rms_error_rad``, ``stated_std_rad`` (rms analytic std of the scored predictions),
-        ``coverage_1sigma``, ``model_error_std_rad`` (the term added to the std), ``samples``.
         ``pending=False``: only the scores folded so far (independent of how pitch and waves
         interleave, like the std; cheap).
         """

@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from .config import StreamingConfig
+from .status import HorizonSkill, OnlineSkill
 
 NO_SLOT = np.iinfo(np.int64).min  #: empty slot (no grid index is ever this)
 #: a pitch stamp this close to a grid instant (grid steps) is on it: above the float rounding
@@ -266,10 +267,8 @@ class OnlineResiduals:
             self._fold_rows(sel[np.argsort(self._q_g[sel])].tolist(), sums)
         return sums
 
-    def skill_at(self, h: int) -> dict:
-        """Online skill of one horizon (pending scores included): samples,
-        relative_rms_error, rms_error_rad, coverage_1sigma (None before any score) and
-        model_error_std_rad."""
+    def skill_at(self, h: int, horizon_s: float) -> HorizonSkill:
+        """Online skill of horizon index h (``horizon_s``), pending scores included."""
         s = self.sums
         w, e2, v, y2, c1 = (float(a[h]) for a in (s.weight, s.e2, s.var, s.y2,
                                                   s.within_1sigma))
@@ -283,24 +282,23 @@ class OnlineResiduals:
             y2 = y2 * d + float(self._q_y2[r])
             c1 = c1 * d + float(self._q_c[r, h])
             n += 1
-        return {"samples": n,
-                "relative_rms_error": math.sqrt(e2 / y2) if n and y2 > 0 else None,
-                "rms_error_rad": math.sqrt(e2 / w) if n else None,
-                "coverage_1sigma": c1 / w if n else None,
-                "model_error_std_rad": math.sqrt(float(self.model_err[h]))}
+        return HorizonSkill(horizon_s, n,
+                            relative_rms_error=math.sqrt(e2 / y2) if n and y2 > 0 else None,
+                            rms_error_rad=math.sqrt(e2 / w) if n else None,
+                            coverage_1sigma=c1 / w if n else None,
+                            model_error_std_rad=math.sqrt(float(self.model_err[h])))
 
-    def online_skill(self, horizons_s: np.ndarray, pending: bool = True) -> dict:
+    def online_skill(self, horizons_s: np.ndarray, pending: bool = True) -> OnlineSkill:
         """Running (EW) scores per horizon; NaN where none yet (see the engine's docstring)."""
         s = self._sums_with_pending() if pending else self.sums
         n = s.count
         with np.errstate(invalid="ignore", divide="ignore"):
             w = np.where(n > 0, s.weight, np.nan)
             rel = np.sqrt(s.e2 / np.where(s.y2 > 0, s.y2, np.nan))
-            out = {"horizons_s": horizons_s.tolist(),
-                   "relative_rms_error": np.where(n > 0, rel, np.nan).tolist(),
-                   "rms_error_rad": np.sqrt(s.e2 / w).tolist(),
-                   "stated_std_rad": np.sqrt(s.var / w).tolist(),
-                   "coverage_1sigma": (s.within_1sigma / w).tolist(),
-                   "model_error_std_rad": np.sqrt(self.model_err).tolist(),
-                   "samples": n.tolist()}
-        return out
+            return OnlineSkill(horizons_s.tolist(),
+                               relative_rms_error=np.where(n > 0, rel, np.nan).tolist(),
+                               rms_error_rad=np.sqrt(s.e2 / w).tolist(),
+                               stated_std_rad=np.sqrt(s.var / w).tolist(),
+                               coverage_1sigma=(s.within_1sigma / w).tolist(),
+                               model_error_std_rad=np.sqrt(self.model_err).tolist(),
+                               samples=n.tolist())

@@ -67,7 +67,7 @@ class PredictorNode(NodeBase):
             self.runner.shutdown(wait=False)
             raise ConfigError(f"cannot build the kernel: {exc}") from None
         self.active_settings = settings
-        self.kernel_speed = settings["speed"]
+        self.kernel_speed = settings.speed_in_use_m_s
         self.input_log.keep_for(self.engine)
         self.rebuilds = 0
         self.rebuild_s = math.nan
@@ -106,14 +106,14 @@ class PredictorNode(NodeBase):
         # compete with the data path; 0.5 ms bounds what that costs a sample.
         sys.setswitchinterval(0.0005)
         self.get_logger().info(
-            f"{self.setup.transfer_function.name}: V {settings['speed']:.3f} m/s, beta "
-            f"{settings['heading_deg']:g} deg, probe x {self.setup.probe_x_m:.2f} m, "
-            f"{self.engine.method}, T {settings['horizon_s']:g} s, "
-            f"T_max {settings['max_horizon_s']:g} s, tau_e {settings['kernel_length_s']:g} s, "
-            f"{settings['rate_hz']:g} Hz")
+            f"{self.setup.transfer_function.name}: V {settings.speed_in_use_m_s:.3f} m/s, beta "
+            f"{settings.heading_deg:g} deg, probe x {self.setup.probe_x_m:.2f} m, "
+            f"{self.engine.method}, T {settings.horizon_s:g} s, "
+            f"T_max {settings.max_horizon_s:g} s, tau_e {settings.kernel_length_s:g} s, "
+            f"{settings.rate_hz:g} Hz")
 
     # ------------------------------------------------------------ settings
-    def _settings(self) -> dict:
+    def _settings(self) -> pp.PredictorSettings:
         return pp.settings(self.p, self.measured_speed)
 
     def _on_parameters(self, changed: dict) -> None:
@@ -128,7 +128,7 @@ class PredictorNode(NodeBase):
         settings = self._settings()
         # the residuals survive a rebuild unless the predictor itself changes (a new kernel,
         # method or grid): then they start afresh, as StreamingPredictor.reconfigure does
-        with_pitch = all(settings[k] == self.active_settings[k] for k in pp.PREDICTOR_SETTINGS)
+        with_pitch = pp.same_predictor(settings, self.active_settings)
         self.rebuilder.request(pp.engine_setup(settings), with_pitch, tag=settings)
 
     def _engine_failed(self, settings, reason) -> None:
@@ -142,14 +142,15 @@ class PredictorNode(NodeBase):
             return
         settings = built.tag
         self.engine, self.setup, self.active_settings = built.engine, built.setup, settings
-        self.kernel_speed = settings["speed"]
+        self.kernel_speed = settings.speed_in_use_m_s
         self.rebuilds += 1
         self.rebuild_s = built.seconds
         if self.last_error.startswith("rebuild failed"):
             self.last_error = ""
         self.get_logger().info(
-            f"now {built.engine.method}, T {settings['horizon_s']:g} s, V {settings['speed']:.3f} "
-            f"m/s, beta {settings['heading_deg']:g} deg (rebuilt in {built.seconds:.2f} s)")
+            f"now {built.engine.method}, T {settings.horizon_s:g} s, "
+            f"V {settings.speed_in_use_m_s:.3f} m/s, beta {settings.heading_deg:g} deg "
+            f"(rebuilt in {built.seconds:.2f} s)")
 
     # ----------------------------------------------------------- data path
     def _on_wave(self, msg: PointStamped) -> None:
@@ -214,52 +215,52 @@ class PredictorNode(NodeBase):
         e = self.engine
         st = e.status()
         s = self.active_settings
-        fill = min(1.0, st["buffered_s"] / max(e.n_taps * e.dt, 1e-9))
+        fill = min(1.0, st.buffered_s / max(e.n_taps * e.dt, 1e-9))
         n = self._period_msgs
         values = {
-            "validity": st["validity"], "method": st["method"], "horizon_s": st["horizon_s"],
-            "max_horizon_s": s["max_horizon_s"], "kernel_length_s": s["kernel_length_s"],
-            "rate_hz": s["rate_hz"], "input_rate_hz": n / period,
-            "input_interval_s": (st["input_interval_s"] if st["input_interval_s"] is not None
+            "validity": st.validity, "method": st.method, "horizon_s": st.horizon_s,
+            "max_horizon_s": s.max_horizon_s, "kernel_length_s": s.kernel_length_s,
+            "rate_hz": s.rate_hz, "input_rate_hz": n / period,
+            "input_interval_s": (st.input_interval_s if st.input_interval_s is not None
                                  else math.nan),
-            "buffer_fill": fill, "buffered_s": st["buffered_s"],
+            "buffer_fill": fill, "buffered_s": st.buffered_s,
             "published": self.published, "withheld": self.withheld,
             "compute_ms_mean": 1e3 * self._period_compute / n if n else math.nan,
             "compute_ms_max": 1e3 * self._period_compute_max if n else math.nan,
-            "speed_m_s_in_use": s["speed"], "heading_deg": s["heading_deg"],
+            "speed_m_s_in_use": s.speed_in_use_m_s, "heading_deg": s.heading_deg,
             "probe_x_m": self.setup.probe_x_m,
             "transfer_function": self.setup.transfer_function.name,
-            "follow_ship_velocity": s["follow_ship_velocity"],
+            "follow_ship_velocity": s.follow_ship_velocity,
             "measured_speed_m_s": (self.measured_speed if self.measured_speed is not None
                                    else math.nan),
             "rebuilds": self.rebuilds, "rebuild_s": self.rebuild_s,
             "rebuild_in_progress": self.rebuilder.in_progress,
-            "wave_model_refits": st["wave_model_refits"],
+            "wave_model_refits": st.wave_model_refits,
         }
-        values.update(st["counters"])
-        sk = st["online_skill"]
+        values.update(st.counters)
+        sk = st.online_skill
 
         def num(x):
             return math.nan if x is None else x
 
         values.update({
-            "skill_window_s": s["skill_window_s"],
-            "skill_relative_rms_error": num(sk["relative_rms_error"]),
-            "skill_samples": sk["samples"], "skill_rms_error_rad": num(sk["rms_error_rad"]),
-            "skill_coverage_1sigma": num(sk["coverage_1sigma"]),
-            "skill_model_error_std_rad": sk["model_error_std_rad"],
-            "background_jobs_pending": st["background_jobs_pending"]})
-        values.update(adaptive_values(st.get("adaptive")))
+            "skill_window_s": s.skill_window_s,
+            "skill_relative_rms_error": num(sk.relative_rms_error),
+            "skill_samples": sk.samples, "skill_rms_error_rad": num(sk.rms_error_rad),
+            "skill_coverage_1sigma": num(sk.coverage_1sigma),
+            "skill_model_error_std_rad": sk.model_error_std_rad,
+            "background_jobs_pending": st.background_jobs_pending})
+        values.update(adaptive_values(st.adaptive))
         values["last_error"] = self.last_error
         values.update(self.deck.diagnostics())
         age = now - self._last_input_wall if self._last_input_wall is not None else math.inf
         self.deck.stale(age, self._last_stamp)
         no_input = self._last_input_wall is None or now - self._last_input_wall > 2.0
-        if st["validity"] == "valid" and not no_input and not self.last_error:
-            level, text = Diagnostics.OK, f"valid, T {st['horizon_s']:g} s"
+        if st.validity == "valid" and not no_input and not self.last_error:
+            level, text = Diagnostics.OK, f"valid, T {st.horizon_s:g} s"
         elif no_input:
             level, text = Diagnostics.WARN, "no /wave_height input"
-        elif st["validity"] != "valid":
+        elif st.validity != "valid":
             level, text = Diagnostics.WARN, "refilling: predictions withheld"
         else:
             level, text = Diagnostics.WARN, self.last_error

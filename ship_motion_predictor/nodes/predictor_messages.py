@@ -13,6 +13,7 @@ import math
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..engine.status import AdaptiveStatus
 from ..physics.rotations import pitch_from_quaternion
 from .deck_messages import seconds as stamp_s  # noqa: F401 (this module's API)
 from .deck_messages import set_time as set_stamp
@@ -75,13 +76,13 @@ class PitchTrajectory:
         return self.msg
 
 
-def adaptive_values(status: dict | None) -> dict:
+def adaptive_values(status: AdaptiveStatus | None) -> dict:
     """/diagnostics values of the adaptive correction (``StreamingPredictor.status()``'s
     ``adaptive``, at the node's horizon); none for the other methods."""
     if status is None:
         return {}
-    out = {f"adaptive_{k}": status[k] for k in (
+    out = {f"adaptive_{k}": getattr(status, k) for k in (
         "state", "effective_samples", "skill_vs_prior", "correction_size", "rms_error_rad",
         "active", "active_horizons")}
-    out.update({f"adaptive_{k}": v for k, v in status["counters"].items()})
+    out.update({f"adaptive_{k}": v for k, v in status.counters.items()})
     return out

@@ -1,7 +1,7 @@
 """The predictor's parameters: the spec, the cross-checks, and settings -> ``EngineSetup``.
 
 Parameters are in SI (``ros2 param describe`` shows units and ranges); README, "Node
-parameters".  ``settings`` are the engine parameters plus ``speed``, the speed in use (the
+parameters".  :class:`PredictorSettings` are the engine parameters plus the speed in use (the
 parameter, or /ship/velocity with ``follow_ship_velocity``).
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import replace
+from dataclasses import asdict, dataclass, fields, replace
 
 from ..deck.deck_points import RAMP, TOUCHDOWN, DeckPoint
 from ..deck.landing_window import (DEFAULT_LIMITS, DEFAULT_TRUST_THRESHOLD, WINDOW_RULES,
@@ -101,33 +101,62 @@ PARAMS = [
     Param("trust_threshold", DEFAULT_TRUST_THRESHOLD, "online relative rms pitch error up to "
           "which a horizon is trusted", "", (0.01, 10.0)),
 ]
+
+
+@dataclass(frozen=True)
+class PredictorSettings:
+    """What the engine is built from: the engine parameters (SI, the ``PARAMS`` above) and
+    the speed in use."""
+
+    horizon_s: float  #: T
+    max_horizon_s: float  #: T_max
+    method: str  #: kernel, hybrid or adaptive
+    kernel_length_s: float  #: tau_e
+    min_history_s: float  #: 0: predictions only with tau_e buffered
+    rate_hz: float  #: grid rate
+    probe_x_m: float  #: < 0: L/2 + 15.24 m
+    speed_m_s: float  #: the parameter V
+    follow_ship_velocity: bool
+    heading_deg: float  #: beta
+    ship: str
+    length_m: float  #: hull particulars (0: not given)
+    beam_m: float
+    draft_m: float
+    block_coefficient: float
+    rao_csv: str  #: empty: the built-in ship
+    eta_limit_m: float
+    rate_limit_m_s: float
+    max_gap_s: float
+    skill_window_s: float  #: residual time constant
+    background_delay_s: float  #: D
+    speed_in_use_m_s: float  #: V of the kernel: the parameter or /ship/velocity
+
+
 #: the deck parameters (a change applies to the next call, no engine rebuild)
 DECK_PARAMS = {"publish_deck", "ramp_x_m", "touchdown_x_m", "pitch_limit_deg",
                "ramp_z_limit_m", "touchdown_z_limit_m", "deck_vz_limit_m_s", "k_sigma",
                "min_window_s", "stale_after_s", "window_rule", "trust_threshold"}
 #: parameters that need a new engine (everything that changes the numbers)
-ENGINE_PARAMS = {"horizon_s", "max_horizon_s", "method", "kernel_length_s", "min_history_s",
-                 "rate_hz",
-                 "probe_x_m", "speed_m_s", "heading_deg", "ship", "rao_csv", "eta_limit_m",
-                 "length_m", "beam_m", "draft_m", "block_coefficient",
-                 "rate_limit_m_s", "max_gap_s", "follow_ship_velocity", "skill_window_s",
-                 "background_delay_s"}
+ENGINE_PARAMS = {f.name for f in fields(PredictorSettings)} - {"speed_in_use_m_s"}
 #: settings that change the predictor itself: a rebuild for one of them starts the online
 #: residuals afresh (as ``StreamingPredictor.reconfigure`` does for a new kernel or method);
 #: for any other change the recent measured pitch is replayed into the new engine too
-PREDICTOR_SETTINGS = ("method", "kernel_length_s", "rate_hz", "probe_x_m", "speed",
-                      "heading_deg", "ship", "rao_csv", "length_m", "beam_m", "draft_m",
-                      "block_coefficient")
+PREDICTOR_SETTINGS = ("method", "kernel_length_s", "rate_hz", "probe_x_m",
+                      "speed_in_use_m_s", "heading_deg", "ship", "rao_csv", "length_m",
+                      "beam_m", "draft_m", "block_coefficient")
 
 
-def settings(p: dict, measured_speed: float | None) -> dict:
-    """The engine settings of the parameter values ``p``; ``speed`` = the speed in use."""
-    s = {k: p[k] for k in ENGINE_PARAMS}
+def settings(p: dict, measured_speed: float | None) -> PredictorSettings:
+    """The engine settings of the parameter values ``p`` and the measured speed (m/s)."""
     speed = p["speed_m_s"]
     if p["follow_ship_velocity"] and measured_speed is not None:
         speed = measured_speed
-    s["speed"] = float(speed)
-    return s
+    return PredictorSettings(**{k: p[k] for k in ENGINE_PARAMS}, speed_in_use_m_s=float(speed))
+
+
+def same_predictor(a: PredictorSettings, b: PredictorSettings) -> bool:
+    """True when ``a`` and ``b`` differ in none of ``PREDICTOR_SETTINGS``."""
+    return all(getattr(a, k) == getattr(b, k) for k in PREDICTOR_SETTINGS)
 
 
 def check(values: dict, changed: dict) -> str | None:
@@ -175,19 +204,19 @@ def _table_covers(table: RaoTable, values: dict) -> str | None:
     return None
 
 
-def engine_setup(s: dict) -> EngineSetup:
+def engine_setup(s: PredictorSettings) -> EngineSetup:
     """The engine of the settings ``s``."""
-    cfg = replace(_DEFAULTS, grid_dt_s=1.0 / s["rate_hz"],
-                  effective_length_s=s["kernel_length_s"], horizon_s=s["horizon_s"],
-                  max_horizon_s=s["max_horizon_s"], method=s["method"],
-                  eta_limit_m=s["eta_limit_m"], rate_limit_m_s=s["rate_limit_m_s"],
-                  max_gap_s=s["max_gap_s"], residual_time_constant_s=s["skill_window_s"],
-                  background_delay_s=s["background_delay_s"], stamp_snap_steps=STAMP_SNAP_STEPS,
-                  min_history_s=s["min_history_s"] or None)
-    return EngineSetup(ship=s["ship"], rao_csv=s["rao_csv"] or None,
-                       particulars=tuple(particulars(s).items()), speed_m_s=s["speed"],
-                       heading_rad=math.radians(s["heading_deg"]),
-                       probe_x_m=s["probe_x_m"] if s["probe_x_m"] >= 0 else None, config=cfg)
+    cfg = replace(_DEFAULTS, grid_dt_s=1.0 / s.rate_hz,
+                  effective_length_s=s.kernel_length_s, horizon_s=s.horizon_s,
+                  max_horizon_s=s.max_horizon_s, method=s.method,
+                  eta_limit_m=s.eta_limit_m, rate_limit_m_s=s.rate_limit_m_s,
+                  max_gap_s=s.max_gap_s, residual_time_constant_s=s.skill_window_s,
+                  background_delay_s=s.background_delay_s, stamp_snap_steps=STAMP_SNAP_STEPS,
+                  min_history_s=s.min_history_s or None)
+    return EngineSetup(ship=s.ship, rao_csv=s.rao_csv or None,
+                       particulars=tuple(particulars(asdict(s)).items()),
+                       speed_m_s=s.speed_in_use_m_s, heading_rad=math.radians(s.heading_deg),
+                       probe_x_m=s.probe_x_m if s.probe_x_m >= 0 else None, config=cfg)
 
 
 def deck_points(p: dict) -> tuple[DeckPoint, DeckPoint]:
