@@ -1,15 +1,19 @@
-"""The layer rules of ARCHITECTURE.md, checked on the source: imports point one way, rclpy only
-in nodes/, modules and nodes within their size limits."""
+"""The layer rules of ARCHITECTURE.md, checked on the source of every module (package
+``__init__`` files and the modules at the package root included): imports point one way, rclpy
+only in nodes/, modules and nodes within their size limits."""
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "ship_motion_predictor"
 
-#: layer -> the layers it may import (besides itself)
+ROOT = "(root)"  #: the modules at the package root (stamps, lazy, __init__): utilities
+#: layer -> the layers it may import (besides itself; every layer may import the root modules)
 ALLOWED = {
+    ROOT: set(),
     "physics": set(),
     "engine": {"physics"},
     "sim": {"physics"},
@@ -28,9 +32,9 @@ MAX_NODE_LINES = 300
 MODULES = sorted(p for p in PKG.rglob("*.py"))
 
 
-def layer_of(path: Path) -> str | None:
+def layer_of(path: Path) -> str:
     rel = path.relative_to(PKG).parts
-    return rel[0] if len(rel) > 1 else None
+    return rel[0] if len(rel) > 1 else ROOT
 
 
 def imported_layers(path: Path):
@@ -57,8 +61,6 @@ def imported_layers(path: Path):
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PKG)))
 def test_imports_point_one_way(path):
     layer = layer_of(path)
-    if layer is None:
-        return
     for line, name in imported_layers(path):
         parts = name.split(".")
         if parts[0] in ROS_ONLY:
@@ -80,3 +82,23 @@ def test_module_size(path):
 def test_every_layer_is_known():
     layers = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
     assert layers <= set(ALLOWED), layers - set(ALLOWED)
+
+
+def test_every_module_is_checked():
+    """The root modules and every package's ``__init__`` are among the modules checked."""
+    names = {str(p.relative_to(PKG)) for p in MODULES}
+    assert {"__init__.py", "stamps.py", "lazy.py", "nodes/__init__.py",
+            "engine/__init__.py"} <= names
+
+
+def test_the_rules_catch_rclpy_at_the_root(tmp_path, monkeypatch):
+    """A root module importing rclpy, or a root module importing a layer, fails the check."""
+    bad = {"ros.py": "import rclpy\n", "up.py": "from .engine import engine\n",
+           "fine.py": "from . import stamps\nimport numpy\n"}
+    for name, text in bad.items():
+        (tmp_path / name).write_text(text)
+    monkeypatch.setattr(sys.modules[__name__], "PKG", tmp_path)
+    for name in ("ros.py", "up.py"):
+        with pytest.raises(AssertionError):
+            test_imports_point_one_way(tmp_path / name)
+    test_imports_point_one_way(tmp_path / "fine.py")

@@ -74,7 +74,7 @@ def test_heave_kernel_area_is_the_long_wave_response():
     t = np.arange(-200.0, 300.0, 0.1)
     assert k(t).sum() * 0.1 == pytest.approx(1.0, abs=2e-3)
     frac = k.energy_fractions(0.0)
-    assert frac["beyond_effective_length"] < 0.01  # tau_e = 36 s holds for heave too
+    assert frac.beyond_effective_length < 0.01  # tau_e = 36 s holds for heave too
 
 
 def test_two_sided_heave_convolution_reproduces_the_simulated_heave(quiet_trial):

@@ -70,9 +70,9 @@ def test_kaplan_kernel_is_nearly_causal_and_reports_energy():
     tf = forrestal()
     k = pitch_kernel(tf, 10.29, 0.0, tf.default_probe_x_m())
     frac = k.energy_fractions(6.0)
-    assert frac["noncausal"] < 0.05  # Kaplan: "the magnitudes for negative time are small"
-    assert 0.0 < frac["within_horizon"] < 0.6
-    assert frac["beyond_effective_length"] < 0.02  # tau_e = 36 s holds
+    assert frac.noncausal < 0.05  # Kaplan: "the magnitudes for negative time are small"
+    assert 0.0 < frac.within_horizon < 0.6
+    assert frac.beyond_effective_length < 0.02  # tau_e = 36 s holds
     w = k.predictor_weights(6.0, 0.1)
     assert w.shape == (360,)
     np.testing.assert_allclose(w[:5], k(6.0 + 0.1 * np.arange(5)) * 0.1)

@@ -188,9 +188,9 @@ def cmd_kernel(args):
     print(f"kernel: {tf.name}, {args.speed_kn:g} kn, heading {args.heading_deg:g} deg, "
           f"probe x1 = {probe:.2f} m, horizon T = {args.horizon_s:g} s, "
           f"tau_e = {DEFAULT_EFFECTIVE_LENGTH_S:g} s")
-    print(f"energy at t < 0 (dropped by Eq. 35): {100 * frac['noncausal']:.2f} %")
-    print(f"energy in [0, T) (dropped by Eq. 38): {100 * frac['within_horizon']:.2f} %")
-    print(f"energy beyond T + tau_e: {100 * frac['beyond_effective_length']:.2f} %")
+    print(f"energy at t < 0 (dropped by Eq. 35): {100 * frac.noncausal:.2f} %")
+    print(f"energy in [0, T) (dropped by Eq. 38): {100 * frac.within_horizon:.2f} %")
+    print(f"energy beyond T + tau_e: {100 * frac.beyond_effective_length:.2f} %")
     peak = int(np.argmax(np.abs(values)))
     print(f"peak |K| = {abs(values[peak]):.4g} rad/m/s at t = {t[peak]:.1f} s")
     if args.csv:

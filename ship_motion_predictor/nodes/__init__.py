@@ -3,6 +3,8 @@
 import signal
 import sys
 
+__all__ = ["EARLY_SIGNALS"]
+
 #: SIGINT/SIGTERM received while a node process is still importing (``common.run_node`` then
 #: exits 0 at once instead of a KeyboardInterrupt traceback or death by SIGTERM)
 EARLY_SIGNALS: list = []

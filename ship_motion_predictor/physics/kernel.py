@@ -33,6 +33,15 @@ DEFAULT_EFFECTIVE_LENGTH_S = 36.0
 MOTIONS = ("pitch", "heave")
 
 
+@dataclass(frozen=True)
+class EnergyFractions:
+    """Shares of the kernel energy Int K^2 dt for a horizon T."""
+
+    noncausal: float  #: at t < 0 (lost by Eq. 35)
+    within_horizon: float  #: in [0, T) (dropped by Eq. 38)
+    beyond_effective_length: float  #: at t >= T + tau_e (cut by the truncation, Eq. 37)
+
+
 @dataclass
 class MotionKernel:
     """K(t) held as its spectrum on a fine encounter-frequency grid, evaluable at any t."""
@@ -57,17 +66,16 @@ class MotionKernel:
         return out.reshape(t.shape)
 
     def energy_fractions(self, horizon_s: float, t_min: float = -60.0, t_max: float = 120.0,
-                         dt: float = 0.05) -> dict:
-        """Share of kernel energy Int K^2 at t < 0 (lost by Eq. 35) and in [0, T) (Eq. 38)."""
+                         dt: float = 0.05) -> EnergyFractions:
+        """Shares of the kernel energy Int K^2 (for horizon T = ``horizon_s``)."""
         t = np.arange(t_min, t_max + dt / 2, dt)
         e = self(t) ** 2
         total = e.sum()
-        return {
-            "noncausal": float(e[t < 0].sum() / total),
-            "within_horizon": float(e[(t >= 0) & (t < horizon_s)].sum() / total),
-            "beyond_effective_length": float(
-                e[t >= horizon_s + DEFAULT_EFFECTIVE_LENGTH_S].sum() / total),
-        }
+        return EnergyFractions(
+            noncausal=float(e[t < 0].sum() / total),
+            within_horizon=float(e[(t >= 0) & (t < horizon_s)].sum() / total),
+            beyond_effective_length=float(
+                e[t >= horizon_s + DEFAULT_EFFECTIVE_LENGTH_S].sum() / total))
 
     def predictor_weights(self, horizon_s: float, dt: float,
                           effective_length_s: float = DEFAULT_EFFECTIVE_LENGTH_S) -> np.ndarray:

@@ -1,0 +1,10 @@
+"""Seeded sea trials (``simulate``) and the independent heave-compensation check signal."""
+
+from ..lazy import lazy_exports
+
+_EXPORTS = {
+    **dict.fromkeys(("TrialConfig", "Trial", "SeaTrial", "simulate"), ".simulator"),
+    **dict.fromkeys(("KinematicMount",), ".kinematic_mount"),
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
