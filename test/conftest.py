@@ -6,6 +6,12 @@ concurrent runs never hear each other.  Node processes are started through
 """
 
 import os
+
+# One BLAS thread, as the nodes run (nodes/predictor.py): the offline references then sum in the
+# same order as the node, and node-vs-offline comparisons hold to the last bits.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import signal
 import subprocess
 import sys
