@@ -1,36 +1,62 @@
-"""Stamp outliers: one sample stamped far from the others must not become the reference.
+"""Stamp outliers: samples stamped far from the stream must not become its time reference.
 
-A stream's stamps are expected to follow the previous accepted stamp by about the time that
-passed on the receiver's clock (``now``, wall or sim time, when the caller has one), or, without
-a clock, to stay within ``max_jump_s`` of it.  A stamp farther off (ahead or behind) is held as
-an outlier and counted; it never replaces the reference.  If ``confirm`` held stamps in a row
-agree with each other (increasing, spaced less than ``max_jump_s``), the stream's time really
-jumped (a restarted source, a clock step): they are released in order and become the reference.
-Pure and deterministic: the same sequence of (stamp, now) gives the same decisions.
+A stream's stamps are expected to follow the previous accepted stamp by the time that passed
+on the receiver's clock (``now``, wall or sim time, when the caller has one), or, without a
+clock, by the usual stamp step per sample received (held ones included).  A stamp more than
+``near_s`` ahead of that or ``max_jump_s`` behind is held as an outlier and counted; it never
+replaces the reference, so good stamps after a glitch pass at once.
+
+The reference moves only on evidence that the stream's time itself moved:
+
+* ``confirm`` held stamps in a row consistent with each other (increasing, spaced at most
+  ``near_s``) that also span ``confirm_s`` of stamp time, or agree with the receiver's clock
+  (within ``near_s`` of ``now``);
+* without a clock, a forward step of at most ``max_jump_s`` (a gap) needs only ``confirm``
+  consistent stamps;
+* the receiver's clock going back (``now`` earlier than at the reference, e.g. /clock reset
+  under sim time) carries the expected stamp back with it: the stamps that follow it are the
+  new reference.
+
+``restarted`` tells the consumer after :meth:`admit` that the stream was re-based (a jump
+beyond ``max_jump_s`` or a clock reset): what it keeps of the old time line is void.  Pure and
+deterministic: the same sequence of (stamp, now) gives the same decisions.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
 
 @dataclass
 class StampGuard:
-    max_jump_s: float = 10.0  #: farthest a stamp may be from its expected value, s
+    max_jump_s: float = 10.0  #: farthest a stamp may be behind its expected value, s
     confirm: int = 5  #: consistent held stamps that make a jump real
+    near_s: float | None = None  #: farthest a stamp may be ahead, s (None: ``max_jump_s``)
+    confirm_s: float = 0.0  #: stamp time a held run must span to re-base the stream, s
     outliers: int = 0  #: stamps held as outliers (released ones included)
     jumps: int = 0  #: accepted jumps of the stream's time
+    resets: int = 0  #: receiver clock resets followed
+    restarted: bool = False  #: the last :meth:`admit` re-based the stream
     _ref: tuple[float, float | None] | None = None  #: (last accepted stamp, its clock time)
-    _held: list = field(default_factory=list)  #: [(stamp, now, item)] since the last accept
+    _step: float = 0.0  #: usual stamp step (without a clock), s
+    _since: int = 0  #: samples held since the last accepted one
+    _run_t0: float = math.nan  #: first stamp of the held run
+    _held: deque = field(default_factory=deque)  #: [(stamp, now, item)], the newest confirm
 
     def __post_init__(self):
-        if not (self.max_jump_s > 0 and self.confirm >= 1):
-            raise ValueError("max_jump_s must be > 0 and confirm >= 1")
+        if self.near_s is None:
+            self.near_s = self.max_jump_s
+        if not (self.max_jump_s > 0 and self.confirm >= 1 and 0 < self.near_s
+                and self.confirm_s >= 0):
+            raise ValueError("max_jump_s, near_s must be > 0, confirm >= 1, confirm_s >= 0")
+        self._held = deque(maxlen=self.confirm)
 
     def reset(self) -> None:
         self._ref = None
+        self._since = 0
         self._held.clear()
 
     def expected(self, now: float | None) -> float | None:
@@ -38,27 +64,58 @@ class StampGuard:
         if self._ref is None:
             return None
         t, t_now = self._ref
-        return t + (now - t_now) if now is not None and t_now is not None else t
+        if now is not None and t_now is not None:
+            return t + (now - t_now)
+        return t + self._since * self._step
 
     def admit(self, stamp: float, now: float | None = None, item: Any = None) -> list:
         """The items (``item``, default the stamp) to process now, in order: [item] when the
         stamp is plausible, [] while it is held as an outlier, the held items at a jump."""
         item = stamp if item is None else item
+        self.restarted = False
+        if not math.isfinite(stamp):
+            return [item]  # the consumer counts it
         exp = self.expected(now)
-        if exp is None or not math.isfinite(stamp) or abs(stamp - exp) <= self.max_jump_s:
-            if math.isfinite(stamp) and (self._ref is None or stamp >= self._ref[0]):
-                self._ref = (stamp, now)  # a small step back is the consumer's business
+        if exp is None:
+            self._accept(stamp, now)
+            return [item]
+        dev = stamp - exp
+        if -self.max_jump_s <= dev <= self.near_s:
+            t_ref, t_now = self._ref
+            clock_back = now is not None and t_now is not None and now < t_now - self.near_s
+            if stamp < t_ref and clock_back:
+                self.resets += 1
+                self.restarted = True
+            if stamp >= t_ref or clock_back:  # a small step back is the consumer's business
+                self._accept(stamp, now)
+            self._since = 0
             self._held.clear()
             return [item]
+        return self._hold(stamp, now, item, dev)
+
+    def _accept(self, stamp: float, now: float | None) -> None:
+        if self._ref is not None and 0.0 < stamp - self._ref[0] <= self.near_s:
+            self._step = stamp - self._ref[0]
+        self._ref = (stamp, now)
+
+    def _hold(self, stamp: float, now: float | None, item: Any, dev: float) -> list:
         self.outliers += 1
+        self._since += 1
         held = self._held
-        if held and not 0.0 < stamp - held[-1][0] <= self.max_jump_s:
+        if held and not 0.0 < stamp - held[-1][0] <= self.near_s:
             held.clear()  # not consistent with the previous outliers: start over
+        if not held:
+            self._run_t0 = stamp
         held.append((stamp, now, item))
-        if len(held) < self.confirm:
+        far = dev < -self.max_jump_s or dev > self.max_jump_s or now is not None
+        on_clock = now is not None and abs(stamp - now) <= self.near_s
+        span = self.confirm_s if far and not on_clock else 0.0
+        if len(held) < self.confirm or stamp - self._run_t0 < span:
             return []
         self.jumps += 1
+        self.restarted = far
         self._ref = (held[-1][0], held[-1][1])
+        self._since = 0
         out = [h[2] for h in held]
         held.clear()
         return out
