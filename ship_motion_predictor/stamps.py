@@ -8,18 +8,19 @@ replaces the reference, so good stamps after a glitch pass at once.
 
 The reference moves only on evidence that the stream's time itself moved:
 
-* ``confirm`` held stamps in a row consistent with each other (increasing, spaced at most
-  ``near_s``) that also span ``confirm_s`` of stamp time, or agree with the receiver's clock
-  (within ``near_s`` of ``now``);
-* without a clock, a forward step of at most ``max_jump_s`` (a gap) needs only ``confirm``
-  consistent stamps;
+* forward (a stream that resumes after an outage looks so): ``confirm`` held stamps in a row
+  consistent with each other (increasing, spaced at most ``near_s``); the old time line is
+  kept for ``confirm_s`` of stamp time, and a stamp back on it returns the stream there at
+  once (it was a glitch);
+* backward beyond ``max_jump_s``: such a run spanning ``confirm_s`` of stamp time, or agreeing
+  with the receiver's clock (within ``near_s`` of ``now``);
 * the receiver's clock going back (``now`` earlier than at the reference, e.g. /clock reset
   under sim time) carries the expected stamp back with it: the stamps that follow it are the
   new reference.
 
-``restarted`` tells the consumer after :meth:`admit` that the stream was re-based (a jump
-beyond ``max_jump_s`` or a clock reset): what it keeps of the old time line is void.  Pure and
-deterministic: the same sequence of (stamp, now) gives the same decisions.
+``restarted`` tells the consumer after :meth:`admit` that the stream went back in time (a
+backward jump, a clock reset, a return to the old line): what it keeps of the later time line
+is void.  Pure and deterministic: the same sequence of (stamp, now) gives the same decisions.
 """
 
 from __future__ import annotations
@@ -39,12 +40,14 @@ class StampGuard:
     outliers: int = 0  #: stamps held as outliers (released ones included)
     jumps: int = 0  #: accepted jumps of the stream's time
     resets: int = 0  #: receiver clock resets followed
+    returns: int = 0  #: returns to the old time line after a jump (glitches ended)
     restarted: bool = False  #: the last :meth:`admit` re-based the stream
     _ref: tuple[float, float | None] | None = None  #: (last accepted stamp, its clock time)
     _step: float = 0.0  #: usual stamp step (without a clock), s
     _since: int = 0  #: samples held since the last accepted one
     _run_t0: float = math.nan  #: first stamp of the held run
     _held: deque = field(default_factory=deque)  #: [(stamp, now, item)], the newest confirm
+    _prev: list | None = None  #: the line before a forward jump: [stamp, now, since, jump at]
 
     def __post_init__(self):
         if self.near_s is None:
@@ -56,6 +59,7 @@ class StampGuard:
 
     def reset(self) -> None:
         self._ref = None
+        self._prev = None
         self._since = 0
         self._held.clear()
 
@@ -79,8 +83,12 @@ class StampGuard:
         if exp is None:
             self._accept(stamp, now)
             return [item]
-        dev = stamp - exp
-        if -self.max_jump_s <= dev <= self.near_s:
+        prev = self._prev
+        if prev is not None:
+            prev[2] += 1
+            if stamp - prev[3] > self.confirm_s:
+                self._prev = prev = None  # the jump stood: the old line is gone
+        if self._plausible(stamp - exp):
             t_ref, t_now = self._ref
             clock_back = now is not None and t_now is not None and now < t_now - self.near_s
             if stamp < t_ref and clock_back:
@@ -91,7 +99,22 @@ class StampGuard:
             self._since = 0
             self._held.clear()
             return [item]
-        return self._hold(stamp, now, item, dev)
+        if prev is not None:
+            t, t_now, since, _ = prev
+            p_exp = t + (now - t_now if now is not None and t_now is not None
+                         else since * self._step)
+            if self._plausible(stamp - p_exp):  # back on the old line: the jump was a glitch
+                self._prev = None
+                self._ref = (stamp, now)
+                self._since = 0
+                self._held.clear()
+                self.returns += 1
+                self.restarted = True
+                return [item]
+        return self._hold(stamp, now, item, stamp - exp)
+
+    def _plausible(self, dev: float) -> bool:
+        return -self.max_jump_s <= dev <= self.near_s
 
     def _accept(self, stamp: float, now: float | None) -> None:
         if self._ref is not None and 0.0 < stamp - self._ref[0] <= self.near_s:
@@ -107,13 +130,16 @@ class StampGuard:
         if not held:
             self._run_t0 = stamp
         held.append((stamp, now, item))
-        far = dev < -self.max_jump_s or dev > self.max_jump_s or now is not None
+        back = dev < 0
         on_clock = now is not None and abs(stamp - now) <= self.near_s
-        span = self.confirm_s if far and not on_clock else 0.0
+        span = self.confirm_s if back and not on_clock else 0.0
         if len(held) < self.confirm or stamp - self._run_t0 < span:
             return []
         self.jumps += 1
-        self.restarted = far
+        self.restarted = back
+        if not back:  # keep the old line a while: a stamp back on it ends a glitch
+            t, t_now = self._ref
+            self._prev = [t, t_now, self._since, stamp]
         self._ref = (held[-1][0], held[-1][1])
         self._since = 0
         out = [h[2] for h in held]

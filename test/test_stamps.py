@@ -62,3 +62,56 @@ def test_non_finite_stamps_pass_to_the_consumer_which_counts_them():
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError):
         StampGuard(max_jump_s=0.0)
+
+
+def engine_guard():
+    """The engine's thresholds (CountedStamps): ahead 1 s, behind 10 s, re-base after 20 s."""
+    return StampGuard(10.0, near_s=1.0, confirm_s=20.0)
+
+
+@pytest.mark.parametrize("clocked", [False, True])
+@pytest.mark.parametrize("offset", [1e6, 60.0, 9.0, -60.0, -1e6])
+@pytest.mark.parametrize("n", [1, 10, 100])
+def test_good_stamps_after_a_glitch_pass_at_once(n, offset, clocked):
+    """A run of far stamps never stalls the stream: the first good stamp after it passes."""
+    g = engine_guard()
+    true = [1000.0 + i * 0.1 for i in range(300)]
+    stamps = list(true)
+    for i in range(100, 100 + n):
+        stamps[i] += offset
+    out = []
+    for i, s in enumerate(stamps):
+        got = g.admit(s, true[i] if clocked else None)
+        out += got
+        if i == 100 + n:
+            assert got == [true[i]], (n, offset)  # at once
+            after = len(out)
+    assert out[after - 1:] == true[100 + n:]
+
+
+def test_a_backward_step_of_the_source_is_followed_only_after_confirm_s():
+    g = engine_guard()
+    stamps = [1000.0 + i * 0.1 for i in range(100)] + [940.0 + i * 0.1 for i in range(400)]
+    out = [(i, g.admit(s)) for i, s in enumerate(stamps)]
+    first = next(i for i, o in out if i >= 100 and o)
+    assert 100 + 199 <= first <= 100 + 202  # 20 s of consistent stamps
+    assert g.restarted is False and g.jumps == 1
+    assert all(o == [stamps[i]] for i, o in out[first + 1:])
+
+
+def test_a_clock_reset_carries_the_stamps_back_and_restarts():
+    g = engine_guard()
+    for i in range(100):
+        assert g.admit(500.0 + i * 0.1, 500.0 + i * 0.1) == [500.0 + i * 0.1]
+    assert g.admit(3.0, 3.0) == [3.0] and g.restarted and g.resets == 1
+    assert g.admit(3.1, 3.1) == [3.1] and not g.restarted
+
+
+def test_a_return_to_the_old_line_after_a_forward_jump_restarts():
+    g = engine_guard()
+    stamps = [i * 0.1 for i in range(50)] + [1e6 + i * 0.1 for i in range(10)] + [6.0, 6.1]
+    flags = []
+    for s in stamps:
+        g.admit(s)
+        flags.append(g.restarted)
+    assert g.jumps == 1 and g.returns == 1 and flags[-2] and not flags[-1]

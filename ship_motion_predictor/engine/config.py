@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +23,7 @@ COUNTER_NAMES = (
     "spike", "spike_resets", "pitch_received", "pitch_rejected", "pitch_scored", "pitch_late",
     "background_jobs", "background_waits", "inline_derivations",
     "stamp_outliers", "stamp_jumps", "pitch_stamp_outliers", "warm_predictions",
+    "stamp_restarts", "pitch_nan", "pitch_out_of_range", "pitch_rate",
 )
 
 
@@ -73,6 +75,15 @@ class StreamingConfig:
     #: a stamp farther than this from the stream's last one is an outlier (held, counted, never
     #: the reference) until 5 consistent ones show the stream's time really jumped (stamps.py)
     stamp_outlier_s: float = 10.0
+    #: a held run of stamps farther than ``stamp_outlier_s`` (or, with the receiver's clock,
+    #: any stamps ahead of it by more than ``max_gap_s``) re-bases the stream only once it has
+    #: spanned this long: longer than a glitch, short next to a source that really restarted
+    stamp_confirm_s: float = 20.0
+    #: measured pitch beyond this is no ship's attitude (rejected, ``pitch_out_of_range``)
+    pitch_limit_rad: float = math.radians(30.0)
+    #: measured pitch changing faster than this against the last accepted sample (within
+    #: ``max_gap_s``) is rejected (``pitch_rate``); ship pitch rates are a few deg/s
+    pitch_rate_limit_rad_s: float = math.radians(30.0)
     #: input stamps within this many grid steps of a grid instant are put on it (0 = off; the
     #: node uses 1e-4: epoch stamps carry ~2.4e-7 s of rounding), see ``snap_to_grid``
     stamp_snap_steps: float = 0.0

@@ -24,7 +24,7 @@ from .background_work import BackgroundWork, stats_lag
 from .config import (COUNTER_NAMES, FORECAST_METHODS, REFILLING, VALID, Prediction,
                      StreamingConfig)
 from .grid_buffer import GridBuffer
-from .input_gate import CountedStamps, InputGate
+from .input_gate import CountedStamps, InputGate, PitchGate
 from .plan import Plan, RecordStatistics, build_plan, derive
 from .predictions import refilling_prediction, valid_prediction
 from .residuals import OnlineResiduals
@@ -59,8 +59,9 @@ class StreamingPredictor:
         self.counters = {name: 0 for name in COUNTER_NAMES}
         self.buffer = GridBuffer(self.capacity)
         self.gate = InputGate(c, self.capacity, self.counters, self._restart)
-        self.wave_stamps = CountedStamps(c.stamp_outlier_s, self.counters, "stamp_outliers")
-        self.pitch_stamps = CountedStamps(c.stamp_outlier_s, self.counters, "pitch_stamp_outliers")
+        self.wave_stamps = CountedStamps(c, self.counters, "stamp_outliers")
+        self.pitch_stamps = CountedStamps(c, self.counters, "pitch_stamp_outliers")
+        self.pitch_gate = PitchGate(c, self.counters)
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
         self.residuals = OnlineResiduals(c, self.n_h, self.counters, self._grid_pitch)
@@ -222,19 +223,30 @@ class StreamingPredictor:
         self.counters["reconfigurations"] += 1
 
     # ----------------------------------------------------------- data path
-    def push(self, stamp_s: float, eta_m: float) -> list[Prediction]:
-        """Take one stamped probe sample (s, m); return the predictions of completed grid steps."""
-        held = self.wave_stamps.admit(stamp_s, eta_m)
+    def push(self, stamp_s: float, eta_m: float, now_s: float | None = None) -> list[Prediction]:
+        """Take one stamped probe sample (s, m); return the predictions of completed grid steps.
+
+        ``now_s``: the receiver's clock at arrival (the node's; None offline), the evidence
+        that lets the stamps' time line move (:class:`~..stamps.StampGuard`)."""
+        held = self.wave_stamps.admit(stamp_s, eta_m, now_s)
+        if self.wave_stamps.restarted:  # the stream was re-based: a new stream
+            self.gate.reset()
+            self._restart()
         return [self._grid_sample(tk, v) for s in held for tk, v in self.gate.accept(*s)]
 
-    def push_pitch(self, stamp_s: float, pitch_rad: float) -> int:
+    def push_pitch(self, stamp_s: float, pitch_rad: float, now_s: float | None = None) -> int:
         """Take one measured pitch sample (s, rad, bow-down +); returns the scores it made.
 
         It affects later stds (the model-error term), :meth:`online_skill` and, for
         ``adaptive``, the later predictions (never one made before the pitch's instant).
+        Implausible pitch (:class:`~.input_gate.PitchGate`) is counted, never scored or learnt.
         """
-        return sum(self.residuals.push_pitch(*s) for s in self.pitch_stamps.admit(stamp_s,
-                                                                                 pitch_rad))
+        held = self.pitch_stamps.admit(stamp_s, pitch_rad, now_s)
+        if self.pitch_stamps.restarted:
+            self.pitch_gate.last = None
+            self.residuals.new_pitch_stream()
+        return sum(self.residuals.push_pitch(t, y) for t, y in held
+                   if self.pitch_gate.reason(t, y) is None)
 
     def _ready(self) -> bool:
         if self.buffer.filled < self.n_taps or self.stats is None:

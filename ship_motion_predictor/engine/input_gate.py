@@ -222,18 +222,64 @@ class InputGate:
 
 
 class CountedStamps:
-    """A :class:`~..stamps.StampGuard` of one stream whose held outliers (``outlier_name``)
-    and confirmed jumps (``stamp_jumps``) are counted."""
+    """A :class:`~..stamps.StampGuard` of one stream (the engine's thresholds: ahead by more
+    than ``max_gap_s`` or behind by more than ``stamp_outlier_s`` is held; a run re-bases the
+    stream after ``stamp_confirm_s``) whose held outliers (``outlier_name``), confirmed jumps
+    (``stamp_jumps``) and re-basings (``stamp_restarts``) are counted."""
 
-    def __init__(self, outlier_s: float, counters: dict, outlier_name: str):
-        self.guard = StampGuard(outlier_s)
+    def __init__(self, config: StreamingConfig, counters: dict, outlier_name: str):
+        c = config
+        self.guard = StampGuard(c.stamp_outlier_s, near_s=min(c.max_gap_s, c.stamp_outlier_s),
+                                confirm_s=c.stamp_confirm_s)
         self.counters = counters
         self.outlier_name = outlier_name
 
-    def admit(self, stamp_s: float, value: float) -> list:
+    @property
+    def restarted(self) -> bool:
+        """The last :meth:`admit` re-based the stream (its old time line is void)."""
+        return self.guard.restarted
+
+    def admit(self, stamp_s: float, value: float, now_s: float | None = None) -> list:
         """The (stamp, value) samples released: none (an outlier held), this one, or the
-        held ones at a confirmed jump."""
-        held = self.guard.admit(float(stamp_s), item=(stamp_s, value))
+        held ones at a confirmed jump.  ``now_s``: the receiver's clock (None offline)."""
+        held = self.guard.admit(float(stamp_s), now_s, item=(stamp_s, value))
         if len(held) != 1:
             self.counters["stamp_jumps" if held else self.outlier_name] += 1
+        if self.guard.restarted:
+            self.counters["stamp_restarts"] += 1
         return held
+
+
+class PitchGate:
+    """Measured pitch plausibility (rad): finite (a NaN also marks an orientation that is no
+    unit quaternion, :func:`~..physics.rotations.pitch_from_quaternion`), within
+    ``pitch_limit_rad``, and changing at most ``pitch_rate_limit_rad_s`` against the last
+    accepted sample of the last ``max_gap_s``.  Rejections are counted by reason
+    (``pitch_nan``, ``pitch_out_of_range``, ``pitch_rate``) and in ``pitch_rejected``."""
+
+    def __init__(self, config: StreamingConfig, counters: dict):
+        self.limit = config.pitch_limit_rad
+        self.rate_limit = config.pitch_rate_limit_rad_s
+        self.max_gap_s = config.max_gap_s
+        self.counters = counters
+        self.last: tuple[float, float] | None = None  #: (stamp, pitch) last accepted
+
+    def reason(self, stamp_s: float, pitch_rad: float) -> str | None:
+        """None if the sample is plausible, else the counter it was counted in."""
+        y = float(pitch_rad)
+        why = None
+        if not math.isfinite(y):
+            why = "pitch_nan"
+        elif abs(y) > self.limit:
+            why = "pitch_out_of_range"
+        elif self.last is not None and 0.0 < stamp_s - self.last[0] <= self.max_gap_s and \
+                abs(y - self.last[1]) > self.rate_limit * (stamp_s - self.last[0]):
+            why = "pitch_rate"
+        if why is None:
+            if math.isfinite(stamp_s) and (self.last is None or stamp_s > self.last[0]):
+                self.last = (float(stamp_s), y)
+            return None
+        self.counters["pitch_received"] += 1
+        self.counters["pitch_rejected"] += 1
+        self.counters[why] += 1
+        return why

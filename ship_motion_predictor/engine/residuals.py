@@ -122,6 +122,10 @@ class OnlineResiduals:
                          float(self._pg_y[ps[h]]))
 
     # ------------------------------------------------------------------ pitch
+    def new_pitch_stream(self) -> None:
+        """The pitch stamps were re-based: the next sample starts afresh (as after a gap)."""
+        self._p_last = None
+
     def push_pitch(self, stamp_s: float, pitch_rad: float) -> int:
         """One measured pitch sample (s, rad, bow-down +), interpolated onto the grid (not
         across gaps > ``max_gap_s``); returns the scores it made."""

@@ -36,13 +36,16 @@ from trajectory_msgs.msg import JointTrajectory
 from ..engine.background import ThreadedRunner
 from ..engine.rebuild import EngineRebuilder, RawInputLog
 from ..engine.setup import make_engine
+from ..engine.ship_speed import ShipSpeedInput
 from . import predictor_params as pp
 from .common import ConfigError, Diagnostics, NodeBase, declare, run_node
 from .predictor_deck import DeckOutputs
+from .predictor_inputs import PITCH_REJECTIONS, WAVE_REJECTIONS, SourceErrors, StreamHealth
 from .predictor_messages import (PitchPose, PitchTrajectory, adaptive_values, imu_pitch,
                                  stamp_s)
 
 NODE_NAME = "predictor"
+NO_INPUT_S = 2.0  #: no accepted /wave_height this long (or stale_after_s if shorter): WARN
 
 
 class PredictorNode(NodeBase):
@@ -50,7 +53,7 @@ class PredictorNode(NodeBase):
         super().__init__(NODE_NAME)
         self.p = declare(self, pp.PARAMS, pp.check, self._on_parameters)
         self.frame_id = self.p["frame_id"]
-        self.last_error = ""
+        self.errors = SourceErrors()  # velocity, rebuild, imu, wave
         self.measured_speed: float | None = None
         self.kernel_speed: float | None = None
         # engine; its periodic heavy work runs in a worker thread, started after publishing;
@@ -68,6 +71,11 @@ class PredictorNode(NodeBase):
             raise ConfigError(f"cannot build the kernel: {exc}") from None
         self.active_settings = settings
         self.kernel_speed = settings["speed"]
+        lo, hi = next(q.range for q in pp.PARAMS if q.name == "speed_m_s")
+        self.speed_input = ShipSpeedInput(lo, hi, self.p["speed_rebuild_threshold_m_s"],
+                                          self.setup.config)
+        self.wave_health = StreamHealth("/wave_height", WAVE_REJECTIONS, "accepted")
+        self.imu_health = StreamHealth("/ship/imu", PITCH_REJECTIONS)
         self.input_log.keep_for(self.engine)
         self.rebuilds = 0
         self.rebuild_s = math.nan
@@ -98,7 +106,6 @@ class PredictorNode(NodeBase):
         self._period_compute = 0.0
         self._period_compute_max = 0.0
         self._period_t0 = time.monotonic()
-        self._last_input_wall: float | None = None
         # GIL: a thread that wants the GIL gets it after at most the switch interval (5 ms by
         # default).  The background jobs start only after a sample's predictions are
         # published and end long before the next sample (10-40 ms of the 100 ms at 10 Hz),
@@ -132,8 +139,8 @@ class PredictorNode(NodeBase):
         self.rebuilder.request(pp.engine_setup(settings), with_pitch, tag=settings)
 
     def _engine_failed(self, settings, reason) -> None:
-        self.last_error = f"rebuild failed, keeping the previous settings: {reason}"
-        self.get_logger().error(self.last_error)
+        self.errors.set("rebuild", f"rebuild failed, keeping the previous settings: {reason}")
+        self.get_logger().error(self.errors["rebuild"])
 
     def _install_pending(self) -> None:
         """Data path: swap in the rebuilt engine (caught up with the newest samples)."""
@@ -145,8 +152,7 @@ class PredictorNode(NodeBase):
         self.kernel_speed = settings["speed"]
         self.rebuilds += 1
         self.rebuild_s = built.seconds
-        if self.last_error.startswith("rebuild failed"):
-            self.last_error = ""
+        self.errors.set("rebuild", None)
         self.get_logger().info(
             f"now {built.engine.method}, T {settings['horizon_s']:g} s, V {settings['speed']:.3f} "
             f"m/s, beta {settings['heading_deg']:g} deg (rebuilt in {built.seconds:.2f} s)")
@@ -158,8 +164,10 @@ class PredictorNode(NodeBase):
         v = msg.point.z
         if self.rebuilder.ready is not None:
             self._install_pending()
-        self.input_log.add_wave(t, v)
-        preds = self.engine.push(t, v)
+        self.wave_health.before(self.engine.counters)
+        preds = self.engine.push(t, v, self._clock_s())
+        if self.wave_health.after(self.engine.counters, time.monotonic()):  # warms a rebuild
+            self.input_log.add_wave(t, v)
         for pred in preds:
             self._publish(pred)
         for pred in preds:  # the deck after the pitch: it takes ~1 ms
@@ -170,7 +178,10 @@ class PredictorNode(NodeBase):
         self._period_msgs += 1
         self._period_compute += dt
         self._period_compute_max = max(self._period_compute_max, dt)
-        self._last_input_wall = time.monotonic()
+
+    def _clock_s(self) -> float:
+        """The node's clock (sim time under use_sim_time): the stamps' evidence."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _publish(self, pred) -> None:
         if not pred.valid:
@@ -189,20 +200,24 @@ class PredictorNode(NodeBase):
         y = imu_pitch(msg.orientation)
         if self.rebuilder.ready is not None:
             self._install_pending()
-        self.input_log.add_pitch(t, y)
-        self.engine.push_pitch(t, y)
+        self.imu_health.before(self.engine.counters)
+        self.engine.push_pitch(t, y, self._clock_s())
+        if self.imu_health.after(self.engine.counters, time.monotonic()):
+            self.input_log.add_pitch(t, y)
 
     def _on_velocity(self, msg: TwistStamped) -> None:
-        v = float(msg.twist.linear.x)
-        if not math.isfinite(v) or v < 0:
-            self.last_error = f"/ship/velocity linear.x = {v} m/s ignored (need finite, >= 0)"
+        now = time.monotonic()
+        why = self.speed_input.accept(stamp_s(msg.header.stamp), msg.twist.linear.x, now)
+        self.errors.set("velocity", why)
+        if why is not None:
             return
-        self.measured_speed = v
+        self.measured_speed = self.speed_input.speed
         if not self.p["follow_ship_velocity"]:
             return
-        if self.kernel_speed is None or abs(v - self.kernel_speed) > \
-                self.p["speed_rebuild_threshold_m_s"]:
-            self.kernel_speed = v  # do not ask again while this rebuild runs
+        self.speed_input.threshold = self.p["speed_rebuild_threshold_m_s"]
+        v = self.speed_input.due(self.kernel_speed, now)
+        if v is not None:
+            self.measured_speed = self.kernel_speed = v  # not again while this rebuild runs
             self._rebuild()
 
     # ---------------------------------------------------------- diagnostics
@@ -250,19 +265,22 @@ class PredictorNode(NodeBase):
             "skill_model_error_std_rad": sk["model_error_std_rad"],
             "background_jobs_pending": st["background_jobs_pending"]})
         values.update(adaptive_values(st.get("adaptive")))
-        values["last_error"] = self.last_error
         values.update(self.deck.diagnostics())
-        age = now - self._last_input_wall if self._last_input_wall is not None else math.inf
-        self.deck.stale(age, self._last_stamp)
-        no_input = self._last_input_wall is None or now - self._last_input_wall > 2.0
-        if st["validity"] == "valid" and not no_input and not self.last_error:
+        self.deck.stale(self.wave_health.age(now), self._last_stamp)  # accepted input only
+        outage = self.wave_health.outage(now, min(NO_INPUT_S, self.deck.settings.stale_after_s))
+        self.errors.set("wave", outage)
+        imu = self.imu_health
+        self.errors.set("imu", imu.outage(now, NO_INPUT_S) if imu.last_received is not None
+                        and now - imu.last_received <= NO_INPUT_S else None)
+        values["last_error"] = self.errors.text()
+        if st["validity"] == "valid" and not self.errors:
             level, text = Diagnostics.OK, f"valid, T {st['horizon_s']:g} s"
-        elif no_input:
-            level, text = Diagnostics.WARN, "no /wave_height input"
+        elif outage:
+            level, text = Diagnostics.WARN, outage
         elif st["validity"] != "valid":
             level, text = Diagnostics.WARN, "refilling: predictions withheld"
         else:
-            level, text = Diagnostics.WARN, self.last_error
+            level, text = Diagnostics.WARN, self.errors.text()
         self.diag.report(f"{self.get_name()}: prediction", level, text, values)
         self._period_msgs = 0
         self._period_compute = 0.0

@@ -33,10 +33,29 @@ def quaternion_rotations(q) -> np.ndarray:
     ], 1)
 
 
+#: an orientation whose norm is off 1 by more than this is no attitude (IMU drivers publish
+#: unit quaternions to float32 rounding, ~1e-7; 1 % leaves room for a driver that normalises
+#: lazily and catches a scaled or corrupted one)
+UNIT_TOLERANCE = 0.01
+
+
 def pitch_from_quaternion(x, y, z, w):
     """REP-103 pitch (rad, bow-down +) of an orientation quaternion, for any roll and yaw:
-    asin(2(w y - z x)).  Floats give a float; arrays an array (element-wise)."""
-    s = 2.0 * (w * y - z * x)
-    if isinstance(s, float):
-        return math.asin(max(-1.0, min(1.0, s)))
+    asin(2(w y - z x) / |q|^2).  NaN when q is no attitude: a non-finite component, or a norm
+    off 1 by more than ``UNIT_TOLERANCE``.  Floats give a float; arrays an array (element-wise).
+    The one conversion of measured pitch: the node, the bags and the display use it."""
+    if not any(isinstance(v, np.ndarray) for v in (x, y, z, w)):
+        x, y, z, w = float(x), float(y), float(z), float(w)
+        try:
+            n2 = x * x + y * y + z * z + w * w
+        except OverflowError:
+            return math.nan
+        if not (math.isfinite(n2) and abs(math.sqrt(n2) - 1.0) <= UNIT_TOLERANCE):
+            return math.nan  # NaN/inf components give a NaN n2: caught here too
+        return math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x) / n2)))
+    x, y, z, w = (np.asarray(v, dtype=float) for v in (x, y, z, w))
+    with np.errstate(over="ignore", invalid="ignore"):
+        n2 = x * x + y * y + z * z + w * w
+        unit = np.isfinite(n2) & (np.abs(np.sqrt(n2) - 1.0) <= UNIT_TOLERANCE)
+        s = np.where(unit, 2.0 * (w * y - z * x) / np.where(unit, n2, 1.0), np.nan)
     return np.arcsin(np.clip(s, -1.0, 1.0))
