@@ -457,3 +457,54 @@ def test_adaptive_box_ship_as_offline(start_node, probe):
     [(ok, reason)] = probe.set_parameters("predictor", draft_m=0.0)
     assert not ok and "draft_m" in reason
     assert node.stop(signal.SIGINT) == 0
+
+
+def test_rejected_input_is_an_outage_and_a_velocity_error_clears(start_node, probe):
+    """/wave_height arriving but all NaN: /diagnostics WARN and the window red (stale) within
+    stale_after_s + one diagnostics period, as for silence; an absurd /ship/velocity is an
+    error (no rebuild) that clears with the first good value."""
+    from geometry_msgs.msg import TwistStamped
+
+    from ship_motion_predictor.nodes.deck_messages import window_status
+
+    node = start_node("predictor", "--ros-args", "-p", "follow_ship_velocity:=true")
+    pub = probe.node.create_publisher(PointStamped, "/wave_height", RELIABLE)
+    pub_v = probe.node.create_publisher(TwistStamped, "/ship/velocity", RELIABLE)
+    windows = probe.collect(DiagnosticArray, "/landing_window", transform=window_status)
+    diags = probe.diagnostics("predictor")
+    wait_for_node(probe, pub, diags, node.proc)
+    t, eta = sea(40.0)
+    for i in range(t.size):  # clean, ten times real time: valid predictions
+        pub.publish(point(T0 + t[i], eta[i]))
+        time.sleep(0.01)
+    wait_until(lambda: diags[-1][1] == 0, 5.0, "OK with clean input")
+    t_bad = time.monotonic()
+    for k in range(1, 36):  # 3.5 s of NaN at 10 Hz, stamps going on
+        pub.publish(point(T0 + t[-1] + 0.1 * k, math.nan))
+        time.sleep(0.1)
+    limit = 1.0 + 1.0 + 0.5  # stale_after_s + diagnostics_period_s + delivery
+    warn = [d for d in diags if d[0] > t_bad and d[1] == 1 and "none accepted" in d[2]]
+    assert warn and warn[0][0] - t_bad <= limit, [d[:3] for d in diags if d[0] > t_bad]
+    red = [w for w in windows if w[0] > t_bad and w[1] and w[1][1] == 2
+           and "stale" in w[1][2]]
+    assert red and red[0][0] - t_bad <= limit
+    assert not any(d[1] == 0 for d in diags if d[0] > warn[0][0])
+
+    def velocity(v, stamp):
+        msg = stamp_header(TwistStamped(), stamp, "base_link")
+        msg.twist.linear.x = v
+        pub_v.publish(msg)
+
+    wait_until(lambda: pub_v.get_subscription_count() >= 1, 10.0, "velocity subscription")
+    for k in range(5):
+        velocity(1e300, T0 + 100.0 + 0.1 * k)
+        time.sleep(0.1)
+    wait_until(lambda: "velocity:" in diags[-1][3]["last_error"], 3.0, "the velocity error")
+    for k in range(5, 10):
+        velocity(knots_to_m_s(20.0), T0 + 100.0 + 0.1 * k)
+        time.sleep(0.1)
+    wait_until(lambda: "velocity:" not in diags[-1][3]["last_error"], 3.0, "the error cleared")
+    last = diags[-1][3]
+    assert int(last["rebuilds"]) == 0 and last["rebuild_in_progress"] == "False"
+    assert "rebuild failed" not in node.output()
+    assert node.stop(signal.SIGINT) == 0
