@@ -336,7 +336,8 @@ def read_attitude(path, topic: str = SHIP_IMU) -> tuple[np.ndarray, np.ndarray,
                                                          np.ndarray | None]:
     """(stamps s since the epoch, pitch rad bow-down +, pitch rate rad/s) of an Imu topic in
     one pass: the rate from angular_velocity.y (the gyro; small roll), None where the IMU
-    gives none (covariance[0] = -1, REP-145, or all zero)."""
+    gives none (covariance[0] = -1, REP-145, or all zero).  Samples whose orientation is no
+    unit quaternion are left out."""
     t, v = _stamped_floats(path, topic, IMU, 17, lambda m: (
         m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w,
         *m.orientation_covariance, m.angular_velocity.x, m.angular_velocity.y,
@@ -345,10 +346,14 @@ def read_attitude(path, topic: str = SHIP_IMU) -> tuple[np.ndarray, np.ndarray,
     rate = v[:, 14].copy()
     if t.size == 0 or np.all(v[:, 16] == -1.0) or not np.any(rate):
         rate = None
-    return t, pitch, rate
+    ok = np.isfinite(pitch)  # orientations that are no attitude: no measurement (as the node)
+    return t[ok], pitch[ok], (rate[ok] if rate is not None else None)
 
 
 def read_pitch(path, topic: str = SHIP_IMU) -> tuple[np.ndarray, np.ndarray]:
-    """(stamps s since the epoch, pitch rad bow-down +) from the ship IMU's orientation."""
+    """(stamps s since the epoch, pitch rad bow-down +) from the ship IMU's orientation (the
+    samples whose orientation is no unit quaternion left out)."""
     t, q = read_imu_orientation(path, topic)
-    return t, quaternion_pitch(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    pitch = quaternion_pitch(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    ok = np.isfinite(pitch)  # orientations that are no attitude: no measurement (as the node)
+    return t[ok], pitch[ok]

@@ -4,8 +4,9 @@ deck motion; messages as :mod:`.deck_messages` builds them).
 Each prediction: its deck forecast (:class:`~ship_motion_predictor.deck.forecast.
 WindowCaller`, the code ``evaluate --windows`` runs offline) is published as a JointTrajectory
 (valid predictions with heave only) and its landing-window call as a DiagnosticArray (every
-grid step: red while refilling).  With no ``/wave_height`` for ``stale_after_s`` (wall clock)
-the diagnostics timer publishes a red ``stale input`` call.
+grid step: red while refilling).  With no accepted ``/wave_height`` for ``stale_after_s`` (wall
+clock; rejected samples do not count) the diagnostics timer publishes a red ``stale input``
+call.
 """
 
 from __future__ import annotations
