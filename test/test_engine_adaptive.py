@@ -116,7 +116,9 @@ def test_bad_motion_data_does_not_wreck_the_model(mismatch):
     y[6000:6400] = y[6000]  # frozen
     eng, b_traj, _ = run(trial, kernel, "adaptive", pitch=y)
     c = eng.status()["adaptive"]["counters"]
-    assert c["pitch_outliers"] >= 25 and c["pitch_frozen"] >= 390, c
+    # a 5-deg spike in one 0.1 s step is 50 deg/s: the engine's pitch gate rejects it first
+    spiked = c["pitch_outliers"] + eng.counters["pitch_rate"]
+    assert spiked >= 25 and c["pitch_frozen"] >= 390, (c, eng.counters["pitch_rate"])
     truth = trial["pitch"]
     rows = np.arange(7000, truth.size)
     for h in HORIZONS:
