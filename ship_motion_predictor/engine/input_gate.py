@@ -221,6 +221,13 @@ class InputGate:
             self._rate_ref = self.interval
 
 
+def stream_stamp_guard(c: StreamingConfig) -> StampGuard:
+    """The engine's guard of one input stream's stamps: ahead by more than ``max_gap_s`` (it
+    would restart the stream) or behind by more than ``stamp_outlier_s`` is held."""
+    return StampGuard(c.stamp_outlier_s, near_s=min(c.max_gap_s, c.stamp_outlier_s),
+                      confirm_s=c.stamp_confirm_s)
+
+
 class CountedStamps:
     """A :class:`~..stamps.StampGuard` of one stream (the engine's thresholds: ahead by more
     than ``max_gap_s`` or behind by more than ``stamp_outlier_s`` is held; a run re-bases the
@@ -228,9 +235,7 @@ class CountedStamps:
     (``stamp_jumps``) and re-basings (``stamp_restarts``) are counted."""
 
     def __init__(self, config: StreamingConfig, counters: dict, outlier_name: str):
-        c = config
-        self.guard = StampGuard(c.stamp_outlier_s, near_s=min(c.max_gap_s, c.stamp_outlier_s),
-                                confirm_s=c.stamp_confirm_s)
+        self.guard = stream_stamp_guard(config)
         self.counters = counters
         self.outlier_name = outlier_name
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 
-from ..stamps import StampGuard
 from .config import StreamingConfig
+from .input_gate import stream_stamp_guard
 
 SETTLE_S = 2.0  #: a speed change must hold this long (every sample) before it rebuilds, s
 MIN_INTERVAL_S = 10.0  #: at most one rebuild per this, s
@@ -31,8 +31,7 @@ class ShipSpeedInput:
         self.low, self.high = float(low_m_s), float(high_m_s)
         self.threshold = float(threshold_m_s)
         self.settle_s, self.min_interval_s = settle_s, min_interval_s
-        self.stamps = StampGuard(c.stamp_outlier_s, near_s=min(c.max_gap_s, c.stamp_outlier_s),
-                                 confirm_s=c.stamp_confirm_s)
+        self.stamps = stream_stamp_guard(c)
         self.speed: float | None = None  #: the last accepted speed, m/s
         self.rejected = 0
         self._last_stamp = -math.inf
