@@ -179,9 +179,10 @@ class PredictorNode(NodeBase):
         self._period_compute += dt
         self._period_compute_max = max(self._period_compute_max, dt)
 
-    def _clock_s(self) -> float:
-        """The node's clock (sim time under use_sim_time): the stamps' evidence."""
-        return self.get_clock().now().nanoseconds * 1e-9
+    def _clock_s(self) -> float | None:
+        """The node's clock (sim time; None before /clock): the stamps' evidence."""
+        ns = self.get_clock().now().nanoseconds
+        return ns * 1e-9 if ns > 0 else None
 
     def _publish(self, pred) -> None:
         if not pred.valid:
@@ -269,9 +270,7 @@ class PredictorNode(NodeBase):
         self.deck.stale(self.wave_health.age(now), self._last_stamp)  # accepted input only
         outage = self.wave_health.outage(now, min(NO_INPUT_S, self.deck.settings.stale_after_s))
         self.errors.set("wave", outage)
-        imu = self.imu_health
-        self.errors.set("imu", imu.outage(now, NO_INPUT_S) if imu.last_received is not None
-                        and now - imu.last_received <= NO_INPUT_S else None)
+        self.errors.set("imu", self.imu_health.outage(now, NO_INPUT_S, optional=True))
         values["last_error"] = self.errors.text()
         if st["validity"] == "valid" and not self.errors:
             level, text = Diagnostics.OK, f"valid, T {st['horizon_s']:g} s"

@@ -54,13 +54,14 @@ class StreamHealth:
         """Seconds since the last accepted sample (inf: none yet)."""
         return math.inf if self.last_accepted is None else now - self.last_accepted
 
-    def outage(self, now: float, after_s: float) -> str | None:
-        """One line if no sample was accepted for ``after_s`` (None: fresh, or never sent)."""
+    def outage(self, now: float, after_s: float, optional: bool = False) -> str | None:
+        """One line if no sample was accepted for ``after_s`` (None: fresh); ``optional``: an
+        input whose silence is no fault (only rejected samples are)."""
         age = self.age(now)
         if age <= after_s:
             return None
         if self.last_received is None or now - self.last_received > after_s:
-            return f"no {self.topic} input"
+            return None if optional else f"no {self.topic} input"
         why = ", ".join(f"{k} {n}" for k, n in sorted(self._since.items())) or "held"
         since = "ever" if math.isinf(age) else f"{age:.1f} s"
         return f"{self.topic} arriving but none accepted for {since} ({why})"
