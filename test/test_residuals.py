@@ -54,9 +54,11 @@ def test_push_pitch_hygiene_and_interpolation(kernel):
     n = eng.push_pitch(t[672] + 0.05, pitch[672])  # interpolated to grid 671 and 672
     assert n == 2 * eng.n_h  # every horizon of both grid instants had a valid prediction
     assert eng.online_skill()["samples"][0] == 2
-    # a pitch sample after a gap > max_gap_s starts afresh (no interpolation across it)
-    assert eng.push_pitch(t[690], pitch[690]) == eng.n_h
-    assert eng.online_skill()["samples"][0] == 3
+    # a pitch sample after a gap > max_gap_s starts afresh (no interpolation across it), once
+    # 5 consistent stamps show the gap is real (one stamp 1.8 s ahead could be a glitch)
+    scores = [eng.push_pitch(t[690 + j], pitch[690 + j]) for j in range(5)]
+    assert scores == [0] * 4 + [5 * eng.n_h]
+    assert eng.online_skill()["samples"][0] == 7
 
 
 def test_push_pitch_does_not_change_predictions_and_fixes_short_crested_std(kernel):

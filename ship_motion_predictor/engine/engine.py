@@ -234,6 +234,17 @@ class StreamingPredictor:
             self._restart()
         return [self._grid_sample(tk, v) for s in held for tk, v in self.gate.accept(*s)]
 
+    def restart_streams(self) -> None:
+        """The receiver's clock was reset (e.g. /clock jumped back under sim time): the wave
+        and pitch streams start afresh, their next stamps the new reference."""
+        for guard in (self.wave_stamps, self.pitch_stamps):
+            guard.guard.reset()
+        self.counters["stamp_restarts"] += 1
+        self.gate.reset()
+        self._restart()
+        self.pitch_gate.last = None
+        self.residuals.new_pitch_stream()
+
     def push_pitch(self, stamp_s: float, pitch_rad: float, now_s: float | None = None) -> int:
         """Take one measured pitch sample (s, rad, bow-down +); returns the scores it made.
 

@@ -40,7 +40,8 @@ from ..engine.ship_speed import ShipSpeedInput
 from . import predictor_params as pp
 from .common import ConfigError, Diagnostics, NodeBase, declare, run_node
 from .predictor_deck import DeckOutputs
-from .predictor_inputs import PITCH_REJECTIONS, WAVE_REJECTIONS, SourceErrors, StreamHealth
+from .predictor_inputs import (PITCH_REJECTIONS, WAVE_REJECTIONS, ClockWatch, SourceErrors,
+                              StreamHealth)
 from .predictor_messages import (PitchPose, PitchTrajectory, adaptive_values, imu_pitch,
                                  stamp_s)
 
@@ -71,8 +72,7 @@ class PredictorNode(NodeBase):
             raise ConfigError(f"cannot build the kernel: {exc}") from None
         self.active_settings = settings
         self.kernel_speed = settings["speed"]
-        lo, hi = next(q.range for q in pp.PARAMS if q.name == "speed_m_s")
-        self.speed_input = ShipSpeedInput(lo, hi, self.p["speed_rebuild_threshold_m_s"],
+        self.speed_input = ShipSpeedInput(*pp.SPEED_RANGE, self.p["speed_rebuild_threshold_m_s"],
                                           self.setup.config)
         self.wave_health = StreamHealth("/wave_height", WAVE_REJECTIONS, "accepted")
         self.imu_health = StreamHealth("/ship/imu", PITCH_REJECTIONS)
@@ -83,6 +83,7 @@ class PredictorNode(NodeBase):
         self.traj = PitchTrajectory(self.frame_id)
         self.deck = DeckOutputs(self, self.p, self.frame_id)
         self._last_stamp = math.nan
+        self.clock_watch = ClockWatch()
         # ROS interfaces
         out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
                              depth=self.p["output_queue_depth"],
@@ -160,12 +161,10 @@ class PredictorNode(NodeBase):
     # ----------------------------------------------------------- data path
     def _on_wave(self, msg: PointStamped) -> None:
         t0 = time.perf_counter()
-        t = stamp_s(msg.header.stamp)
-        v = msg.point.z
-        if self.rebuilder.ready is not None:
-            self._install_pending()
+        t, v = stamp_s(msg.header.stamp), msg.point.z
+        self._before_input()
         self.wave_health.before(self.engine.counters)
-        preds = self.engine.push(t, v, self._clock_s())
+        preds = self.engine.push(t, v)
         if self.wave_health.after(self.engine.counters, time.monotonic()):  # warms a rebuild
             self.input_log.add_wave(t, v)
         for pred in preds:
@@ -179,10 +178,13 @@ class PredictorNode(NodeBase):
         self._period_compute += dt
         self._period_compute_max = max(self._period_compute_max, dt)
 
-    def _clock_s(self) -> float | None:
-        """The node's clock (sim time; None before /clock): the stamps' evidence."""
-        ns = self.get_clock().now().nanoseconds
-        return ns * 1e-9 if ns > 0 else None
+    def _before_input(self) -> None:
+        """Install a rebuilt engine; the node's clock going back (a /clock reset under
+        use_sim_time, a documented reset) restarts the input streams."""
+        if self.rebuilder.ready is not None:
+            self._install_pending()
+        if self.clock_watch.went_back(self.get_clock().now().nanoseconds * 1e-9):
+            self.engine.restart_streams()
 
     def _publish(self, pred) -> None:
         if not pred.valid:
@@ -199,10 +201,9 @@ class PredictorNode(NodeBase):
         learns the model-error term of its std; kept for replay into rebuilt engines."""
         t = stamp_s(msg.header.stamp)
         y = imu_pitch(msg.orientation)
-        if self.rebuilder.ready is not None:
-            self._install_pending()
+        self._before_input()
         self.imu_health.before(self.engine.counters)
-        self.engine.push_pitch(t, y, self._clock_s())
+        self.engine.push_pitch(t, y)
         if self.imu_health.after(self.engine.counters, time.monotonic()):
             self.input_log.add_pitch(t, y)
 

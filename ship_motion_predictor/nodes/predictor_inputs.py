@@ -79,3 +79,17 @@ class SourceErrors(dict):
 
     def text(self) -> str:
         return "; ".join(f"{k}: {v}" for k, v in sorted(self.items()))
+
+
+class ClockWatch:
+    """Tells when the node's clock went back by more than ``tolerance_s`` (a /clock reset under
+    use_sim_time: a documented reset of the input streams)."""
+
+    def __init__(self, tolerance_s: float = 1.0):
+        self.tolerance_s = tolerance_s
+        self.last = -math.inf
+
+    def went_back(self, now_s: float) -> bool:
+        back = now_s < self.last - self.tolerance_s
+        self.last = now_s
+        return back

@@ -29,6 +29,7 @@ STAMP_SNAP_STEPS = 1e-4  #: input stamps this close to a grid instant are put on
 _DEFAULTS = StreamingConfig()
 DEFAULT_MIN_HISTORY_S = 18.0  #: the node starts predicting this soon (cold start, issue 11)
 
+SPEED_RANGE = (0.0, 30.0)  #: m/s, of speed_m_s and of /ship/velocity (followed or not)
 PARAMS = [
     Param("horizon_s", _DEFAULTS.horizon_s, "prediction horizon T of predicted_pitch "
           "(rounded to the grid; <= max_horizon_s)", "s", (0.0, 60.0)),
@@ -46,7 +47,7 @@ PARAMS = [
           "to it)", "Hz", (0.5, 100.0)),
     Param("probe_x_m", -1.0, "probe x from the CG; < 0 = L/2 + 15.24 m", "m", (-1.0, 1000.0)),
     Param("speed_m_s", knots_to_m_s(20.0), "ship speed V for the kernel (unless "
-          "follow_ship_velocity)", "m/s", (0.0, 30.0)),
+          "follow_ship_velocity)", "m/s", SPEED_RANGE),
     Param("follow_ship_velocity", False, "take V from /ship/velocity twist.linear.x and rebuild "
           "the kernel when it moves by more than speed_rebuild_threshold_m_s"),
     Param("speed_rebuild_threshold_m_s", 0.5, "speed change that triggers a kernel rebuild",
