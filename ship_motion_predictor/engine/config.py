@@ -75,9 +75,10 @@ class StreamingConfig:
     #: a stamp farther than this from the stream's last one is an outlier (held, counted, never
     #: the reference) until 5 consistent ones show the stream's time really jumped (stamps.py)
     stamp_outlier_s: float = 10.0
-    #: a held run of stamps farther than ``stamp_outlier_s`` (or, with the receiver's clock,
-    #: any stamps ahead of it by more than ``max_gap_s``) re-bases the stream only once it has
-    #: spanned this long: longer than a glitch, short next to a source that really restarted
+    #: stamps more than ``stamp_outlier_s`` behind the stream re-base it only once a consistent
+    #: run of them has spanned this long (longer than a glitch, short next to a source that
+    #: really stepped back); after a forward jump (> ``max_gap_s``, 5 consistent stamps) the
+    #: old time line is kept this long, a stamp back on it resuming the stream (stamps.py)
     stamp_confirm_s: float = 20.0
     #: measured pitch beyond this is no ship's attitude (rejected, ``pitch_out_of_range``)
     pitch_limit_rad: float = math.radians(30.0)

@@ -226,8 +226,9 @@ class StreamingPredictor:
     def push(self, stamp_s: float, eta_m: float, now_s: float | None = None) -> list[Prediction]:
         """Take one stamped probe sample (s, m); return the predictions of completed grid steps.
 
-        ``now_s``: the receiver's clock at arrival (the node's; None offline), the evidence
-        that lets the stamps' time line move (:class:`~..stamps.StampGuard`)."""
+        ``now_s``: the receiver's clock at arrival, optional evidence for the stamps' time
+        line (:class:`~..stamps.StampGuard`); the node and the offline paths pass none (a sim
+        /clock at 20x runs seconds ahead of queued samples), so both decide alike."""
         held = self.wave_stamps.admit(stamp_s, eta_m, now_s)
         if self.wave_stamps.restarted:  # the stream was re-based: a new stream
             self.gate.reset()
