@@ -43,6 +43,7 @@ from .predictor_deck import DeckOutputs
 from .predictor_inputs import (PITCH_REJECTIONS, WAVE_REJECTIONS, ClockWatch, SourceErrors,
                               StreamHealth)
 from .predictor_messages import (PitchPose, PitchTrajectory, adaptive_values, imu_pitch,
+                                 skill_values,
                                  stamp_s)
 
 NODE_NAME = "predictor"
@@ -255,18 +256,8 @@ class PredictorNode(NodeBase):
             "wave_model_refits": st.wave_model_refits,
         }
         values.update(st.counters)
-        sk = st.online_skill
-
-        def num(x):
-            return math.nan if x is None else x
-
-        values.update({
-            "skill_window_s": s.skill_window_s,
-            "skill_relative_rms_error": num(sk.relative_rms_error),
-            "skill_samples": sk.samples, "skill_rms_error_rad": num(sk.rms_error_rad),
-            "skill_coverage_1sigma": num(sk.coverage_1sigma),
-            "skill_model_error_std_rad": sk.model_error_std_rad,
-            "background_jobs_pending": st.background_jobs_pending})
+        values.update(skill_values(st.online_skill, s.skill_window_s))
+        values["background_jobs_pending"] = st.background_jobs_pending
         values.update(adaptive_values(st.adaptive))
         values.update(self.deck.diagnostics())
         self.deck.stale(self.wave_health.age(now), self._last_stamp)  # accepted input only

@@ -13,7 +13,7 @@ import math
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..engine.status import AdaptiveStatus
+from ..engine.status import AdaptiveStatus, HorizonSkill
 from ..physics.rotations import pitch_from_quaternion
 from .deck_messages import seconds as stamp_s  # noqa: F401 (this module's API)
 from .deck_messages import set_time as set_stamp
@@ -86,3 +86,16 @@ def adaptive_values(status: AdaptiveStatus | None) -> dict:
         "active", "active_horizons")}
     out.update({f"adaptive_{k}": v for k, v in status.counters.items()})
     return out
+
+
+def skill_values(skill: HorizonSkill, window_s: float) -> dict:
+    """/diagnostics values of the online skill at the published horizon (NaN for n/a)."""
+
+    def num(x):
+        return math.nan if x is None else x
+
+    return {"skill_window_s": window_s,
+            "skill_relative_rms_error": num(skill.relative_rms_error),
+            "skill_samples": skill.samples, "skill_rms_error_rad": num(skill.rms_error_rad),
+            "skill_coverage_1sigma": num(skill.coverage_1sigma),
+            "skill_model_error_std_rad": skill.model_error_std_rad}
