@@ -69,6 +69,16 @@ def _source(obj) -> str:
         return ""
 
 
+def _helper_sources(module, test_source: str) -> str:
+    """Sources of the module-level functions of ``module`` that ``test_source`` calls."""
+    if module is None:
+        return ""
+    helpers = [obj for name, obj in vars(module).items()
+               if inspect.isfunction(obj) and not name.startswith("test_")
+               and re.search(rf"\b{re.escape(name)}\(", test_source)]
+    return "\n".join(_source(h) for h in helpers)
+
+
 def _fixture_sources(item) -> str:
     """Sources of the fixtures of ``item`` that live in this test folder."""
     here = str(PROFILE.parent)
@@ -116,8 +126,9 @@ def pytest_collection_modifyitems(config, items):
         mod = getattr(item, "module", None)
         if mod not in module_cache:
             module_cache[mod] = module_marks(_source(mod)) if mod else set()
-        func = getattr(item, "function", None)
-        marks = (static_marks(_source(func) + _fixture_sources(item), item.fixturenames)
+        source = _source(getattr(item, "function", None)) + _fixture_sources(item)
+        source += _helper_sources(mod, source)
+        marks = (static_marks(source, item.fixturenames)
                  | module_cache[mod] | profile_marks(item.nodeid, profile))
         for name in sorted(marks):
             item.add_marker(getattr(pytest.mark, name))
