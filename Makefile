@@ -1,6 +1,7 @@
 # On a fresh Debian/Ubuntu machine with Python 3.10-3.13:
 #   make demo   -- the main job on its built-in default trial
 #   make test   -- the test suite
+#   make bench  -- every benchmark (QUICK=1 or bench-quick: short runs; bench-docs: docs/validation)
 #   make display -- a recorded trial (BAG, RATE, PORT) through the predictor into the LSO display
 PYTHON ?= $(shell for p in python3 python3.12 python3.11 python3.13 python3.10; do \
 	$$p -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 13)' >/dev/null 2>&1 \
@@ -13,7 +14,7 @@ BAG    ?= bags/carrier_ss6_20kn_head.mcap
 RATE   ?= 1
 PORT   ?= 8765
 
-.PHONY: venv install demo test bench display clean
+.PHONY: venv install demo test bench bench-quick bench-docs display clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "need Python 3.10-3.13 (python3 on PATH)"; exit 1; }
@@ -39,8 +40,16 @@ demo: install
 test: install
 	cd test && ../$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
+# every benchmarks/*.py script; QUICK=1: their short runs
 bench: install
-	$(BIN)/python benchmarks/run_all.py
+	$(BIN)/python benchmarks/run_all.py $(if $(QUICK),--quick)
+
+bench-quick: install
+	$(BIN)/python benchmarks/run_all.py --quick
+
+# the same, also writing each script's page of docs/validation/
+bench-docs: install
+	$(BIN)/python benchmarks/run_all.py --docs $(if $(QUICK),--quick)
 
 # player -> predictor -> lso_display on BAG; prints the URL; the end of the bag or Ctrl-C stops it
 display: install

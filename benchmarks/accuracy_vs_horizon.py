@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 3 section 3.1: pitch (and heave) prediction accuracy against horizon, four predictors.
+"""Pitch (and heave) prediction accuracy against horizon: the engine's methods and references.
 
 Per condition, one long trial (2 x 20 min by default) is simulated; every predictor is scored
 on the same prediction instants, those in the second half (sigma_eps / sigma_theta, T = 0..12 s):
@@ -8,19 +8,21 @@ on the same prediction instants, those in the second half (sigma_eps / sigma_the
 * ``hybrid``  -- the streaming engine, kernel + Kalman/AR wave forecast (online, adaptive);
 * ``hybrid+nc`` -- the same with ``forecast_noncausal=True``: the non-causal part K(s < 0)
   that Eq. (35) drops is applied to the forecast too (an option, off by default);
+* ``adaptive`` -- the streaming engine's default: the hybrid that also learns from the
+  measured pitch, fed to it in stamp order;
 * ``AR pitch`` -- motion only: Burg AR(32) on the pitch decimated to 2 Hz (16 s span), fitted
   once on the first half and iterated forward (what a user without a wave probe would pick);
 * ``bound``   -- the linear-optimal bound: least-squares FIR from the past tau_e = 36 s of
   probe samples to theta(t + T), fitted per horizon on the first half, scored on the second.
 
-Heave (issue 10) beside pitch: the same engines' K_z predictions (same window and forecast
+Heave beside pitch: the same engines' K_z predictions (same window and forecast
 state) against the simulated CG heave, with the heave bound and AR heave alike.
 
-Then each method's ratio to the bound at T = 3, 6, 9 s in every condition, and the issue-3
-targets on the default 20-minute trial (``evaluation.evaluate``, as ``ship-motion-predictor
+Scores: ``evaluation.score`` on the instants of the second half.  Then each method's ratio to
+the bound at T = 3, 6, 9 s in every condition, and the targets on the default 20-minute trial (``evaluation.evaluate``, as ``ship-motion-predictor
 evaluate`` scores it): hybrid at 9 s <= kernel at 6 s; hybrid <= kernel + 0.02 at every T.
 
-    python benchmarks/accuracy_vs_horizon.py [--quick] [--json] [--seed N]
+    python benchmarks/accuracy_vs_horizon.py [--quick] [--docs] [--json] [--seed N]
 """
 
 from __future__ import annotations
@@ -34,13 +36,14 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import common  # noqa: E402
 
-from ship_motion_predictor.app.evaluation import evaluate  # noqa: E402
+from ship_motion_predictor.app.evaluation import evaluate, score  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 
 HORIZONS = [float(h) for h in range(13)]
 RATIO_AT = [3.0, 6.0, 9.0]
-METHODS = ("kernel", "hybrid", "hybrid+nc", "AR pitch", "bound")
-HEAVE_METHODS = ("kernel", "hybrid", "hybrid+nc", "AR heave", "bound")
+ENGINES = ("adaptive", "kernel", "hybrid", "hybrid+nc")
+METHODS = ENGINES + ("AR pitch", "bound")
+HEAVE_METHODS = ENGINES + ("AR heave", "bound")
 
 
 def run_condition(c, duration, seed):
@@ -49,18 +52,16 @@ def run_condition(c, duration, seed):
     dt = 1.0 / trial.config.rate_hz
     t, pitch, heave = trial.t_s, trial["pitch"], trial["heave"]
     split = t.size // 2
-    t_split = t[split]
     res, res_z = {}, {}
-    for method in ("kernel", "hybrid", "hybrid+nc"):
+    for method in ENGINES:
         cfg = StreamingConfig(forecast_noncausal=method.endswith("+nc"))
         z = []
         stamps, traj, _, valid, _ = common.run_engine(
-            trial, setup, method.split("+")[0], online_pitch=False, config=cfg,
+            trial, setup, method.split("+")[0], online_pitch=method == "adaptive", config=cfg,
             on_prediction=lambda p: z.append(p.heave_trajectory_m))
-        res[method] = common.relative_errors(stamps, traj, valid, t, pitch, HORIZONS, dt,
-                                             t_split)["relative_rms_error"]
-        res_z[method] = common.relative_errors(stamps, np.array(z), valid, t, heave, HORIZONS,
-                                               dt, t_split)["relative_rms_error"]
+        for out, target, pred in ((res, pitch, traj), (res_z, heave, np.array(z))):
+            out[method] = score(stamps, pred, valid, HORIZONS, t, target, cfg, float(t[0]),
+                                instants_from_s=float(t[split]))["relative_rms_error"]
     res["AR pitch"] = common.ar_pitch_forecast(pitch, dt, HORIZONS, split=split)
     res["bound"] = common.fir_bound(trial["eta_probe"], pitch, dt, HORIZONS, split=split)
     res_z["AR heave"] = common.ar_pitch_forecast(heave, dt, HORIZONS, split=split)
@@ -69,39 +70,49 @@ def run_condition(c, duration, seed):
     return res
 
 
-def main(argv=None):
+ABOUT = """Relative rms error sigma_eps / sigma_theta of the pitch (and heave) prediction against the
+horizon T = 0..12 s, on linear-simulation trials of the carrier (S175/carrier transfer
+functions) around the default trial (SS6, 20 kn, head seas, long-crested, 5 cm probe noise),
+one factor at a time.  Every predictor is scored (``evaluation.score``) on the same prediction
+instants, those in the second half of each trial: the streaming engine's methods, a
+motion-only AR predictor and the linear-optimal bound (least-squares FIR from 36 s of probe
+samples), both fitted on the first half."""
+
+RATIO_METHODS = ENGINES + ("AR pitch",)
+
+
+def main(argv=None) -> int:
     args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    page = common.Report(args, __file__, "Accuracy against horizon", ABOUT, argv)
     duration = 600.0 if args.quick else 2400.0
     conditions = common.CONDITIONS[:3] if args.quick else common.CONDITIONS
     out = {"benchmark": "accuracy_vs_horizon", "duration_s": duration, "seed": args.seed,
            "horizons_s": HORIZONS, "conditions": []}
-    print(f"Relative rms error sigma_eps/sigma_theta against horizon; {duration / 60:g}-min "
-          f"trials, seed {args.seed}, scored on the second half (bound and AR fitted on the "
-          f"first half)\n")
+    page.text(f"{duration / 60:g}-min trials, seed {args.seed}, scored on the second half "
+              f"(bound and AR fitted on the first half); columns: horizon T in s.")
     ratio_rows = []
     for c in conditions:
         res = run_condition(c, duration, args.seed)
         out["conditions"].append({"name": c["name"], "condition": c, "relative_rms_error": res})
-        print(f"**{c['name']}** ({common.describe(c)})\n")
+        page.heading(f"{c['name']} ({common.describe(c)})")
         head = ["method"] + [f"{h:g}" for h in HORIZONS]
-        print(common.md_table(head, [[m] + [common.fmt(x) for x in res[m]] for m in METHODS]
-                              + [[f"heave: {m}"] + [common.fmt(x) for x in res["heave"][m]]
-                                 for m in HEAVE_METHODS]))
-        print()
+        page.table(head, [[m] + [common.fmt(x) for x in res[m]] for m in METHODS]
+                   + [[f"heave: {m}"] + [common.fmt(x) for x in res["heave"][m]]
+                      for m in HEAVE_METHODS])
         row = [c["name"]]
-        for m in ("kernel", "hybrid", "hybrid+nc", "AR pitch"):
+        for m in RATIO_METHODS:
             for T in RATIO_AT:
                 i = HORIZONS.index(T)
                 row.append(common.fmt(res[m][i] / res["bound"][i], ".2f"))
         row += [common.fmt(res["bound"][HORIZONS.index(T)]) for T in RATIO_AT]
         ratio_rows.append(row)
-    print("Ratio to the linear-optimal bound (1.00 = optimal; project goal for hybrid <= 1.25)\n")
-    head = ["condition"] + [f"{m} {T:g} s" for m in ("kernel", "hybrid", "hybrid+nc",
-                                                      "AR pitch")
-                            for T in RATIO_AT] + [f"bound {T:g} s" for T in RATIO_AT]
-    print(common.md_table(head, ratio_rows))
+    page.heading("Ratio to the linear-optimal bound")
+    page.text("1.00 = optimal; the goal for the hybrid is <= 1.25.")
+    head = (["condition"] + [f"{m} {T:g} s" for m in RATIO_METHODS for T in RATIO_AT]
+            + [f"bound {T:g} s" for T in RATIO_AT])
+    page.table(head, ratio_rows)
 
-    # issue-3 targets on the default trial, as `ship-motion-predictor evaluate` scores it
+    # the targets on the default trial, as `ship-motion-predictor evaluate` scores it
     d = common.CONDITIONS[0]
     dur = 600.0 if args.quick else 1200.0
     trial, setup = common.simulate_condition(d, dur, args.seed)
@@ -113,20 +124,23 @@ def main(argv=None):
     t1 = bool(eh[9] <= ek[6])
     worst = float(np.max(eh - ek))
     t2 = bool(worst <= 0.02)
-    print(f"\nTargets on the default trial ({common.describe(d)}, {dur / 60:g} min, seed "
-          f"{args.seed}):\n")
-    print(common.md_table(["T (s)"] + [f"{h:g}" for h in HORIZONS],
-                          [["kernel"] + [common.fmt(x) for x in ek],
-                           ["hybrid"] + [common.fmt(x) for x in eh]]))
-    print(f"\n- hybrid at 9 s = {eh[9]:.3f} vs kernel at 6 s = {ek[6]:.3f}: "
-          f"{'met' if t1 else 'NOT met'}")
-    print(f"- max over T of (hybrid - kernel) = {worst:+.3f} (limit +0.02): "
-          f"{'met' if t2 else 'NOT met'}")
+    page.heading("Targets on the default trial")
+    page.text(f"{common.describe(d)}, {dur / 60:g} min, seed {args.seed}, scored by "
+              f"``evaluation.evaluate`` (as ``ship-motion-predictor evaluate``).")
+    page.table(["T (s)"] + [f"{h:g}" for h in HORIZONS],
+               [["kernel"] + [common.fmt(x) for x in ek],
+                ["hybrid"] + [common.fmt(x) for x in eh]])
+    page.text(f"- hybrid at 9 s = {eh[9]:.3f} vs kernel at 6 s = {ek[6]:.3f}: "
+              f"{'met' if t1 else 'NOT met'}\n"
+              f"- max over T of (hybrid - kernel) = {worst:+.3f} (limit +0.02): "
+              f"{'met' if t2 else 'NOT met'}")
     out["targets"] = {"kernel": r["kernel"], "hybrid": r["hybrid"],
                       "hybrid_9s_le_kernel_6s": t1, "max_hybrid_minus_kernel": worst,
                       "hybrid_within_0.02": t2}
     common.emit_json(args, out)
+    page.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""Issue 11 item 1: time to the first output after a cold start, and the error by minute.
+"""Cold start: time to the first output after a cold start, and the error by minute.
 
 The whole chain offline, as the nodes run it: the simulated bow sensors (range + mount IMU at
 10 Hz, 5 cm range noise) -> heave compensation with the lever arm and cold start
 (``sensor/cold_start.py``) -> the engine with ``min_history_s`` (``engine/warm_start.py``;
-default the node's 18 s) and K_z as the node has it (the warm start's std uses it), fed the
+default the node's 18 s; method adaptive, the default) and K_z as the node has it (the warm start's std uses it), fed the
 measured pitch -> predictions scored against the true pitch, per minute since the
 start: relative rms error at 0/3/6/9 s and the share of errors inside 1 and 2 sigma.
 
-    python benchmarks/cold_start.py [--quick | --seeds N] [--min-history-s S] [--json]
+    python benchmarks/cold_start.py [--quick | --seeds N] [--min-history-s S] [--docs] [--json]
 """
 
 from __future__ import annotations
@@ -20,6 +20,9 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
 
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.engine import StreamingPredictor  # noqa: E402
@@ -43,7 +46,7 @@ def run(sea_state: str, seed: int, duration_s: float, min_history_s: float) -> d
     comp = HeaveCompensator(sea.mount_height_m, mount_x_m=sea.mount_x_m)
     tf = forrestal()
     engine = StreamingPredictor(pitch_kernel(tf, cfg.speed_m_s, 0.0, sea.probe_x_m),
-                                StreamingConfig(method="hybrid", min_history_s=min_history_s),
+                                StreamingConfig(method="adaptive", min_history_s=min_history_s),
                                 heave_kernel=heave_kernel(tf, cfg.speed_m_s, 0.0,
                                                           sea.probe_x_m))  # as the node
     first_wave = None
@@ -84,15 +87,25 @@ def by_minute(rows: np.ndarray, minutes: int) -> list[dict]:
     return out
 
 
+ABOUT = """The time from a cold start to the first prediction, and the error minute by minute after
+it: the whole chain offline, as the nodes run it, on linear-simulation trials of the carrier
+(SS5 and SS6, 20 kn head seas): the simulated bow sensors (range + mount IMU at 10 Hz, 5 cm
+range noise), heave compensation with its cold start, the engine (method adaptive, the
+node's ``min_history_s``) fed the measured pitch; its predictions scored against the true
+pitch per minute since the start (relative rms error and the share of errors inside 1 and 2
+sigma)."""
+
+
 def main(argv=None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="2 seeds instead of 6")
+    common.add_flags(ap, "2 seeds instead of 6")
     ap.add_argument("--seeds", type=int, default=None, help="seeds 1..N per sea state")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--min-history-s", type=float, default=18.0, help="the node's default")
     a = ap.parse_args(argv)
+    page = common.Report(a, __file__, "Cold start", ABOUT, argv)
     seeds = range(1, 1 + (a.seeds or (2 if a.quick else 6)))
     report = {}
     for ss in SEA_STATES:
@@ -103,17 +116,18 @@ def main(argv=None) -> int:
                       "by_minute": by_minute(rows, 5)}
     if a.json:
         print(json.dumps(report))
-        return 0
     for ss, r in report.items():
-        print(f"{ss}, 20 kn head seas, {len(seeds)} seeds: first /wave_height at "
-              f"{max(r['first_wave_s']):.1f} s, first prediction at "
-              f"{max(r['first_prediction_s']):.1f} s after the start (latest seed)")
-        print("  minute  " + "".join(f"{f'{h:g} s rel/1sig/2sig':>22}" for h in HORIZONS))
-        for e in r["by_minute"]:
-            cells = "".join(f"{e[f'{h:g}']['rel']:>10.3f}{e[f'{h:g}']['in1']:>6.2f}"
-                            f"{e[f'{h:g}']['in2']:>6.2f}" if f"{h:g}" in e else f"{'-':>22}"
-                            for h in HORIZONS)
-            print(f"  {e['minute']}-{e['minute'] + 1}   {cells}")
+        page.heading(f"{ss}, 20 kn head seas, {len(seeds)} seeds")
+        page.text(f"First /wave_height at {max(r['first_wave_s']):.1f} s, first prediction at "
+                  f"{max(r['first_prediction_s']):.1f} s after the start (latest seed); "
+                  f"min_history_s {a.min_history_s:g}.  Each cell: relative rms error / share "
+                  f"inside 1 sigma / inside 2 sigma.")
+        cells = [[f"{e['minute']}-{e['minute'] + 1}"]
+                 + [f"{e[f'{h:g}']['rel']:.3f} / {e[f'{h:g}']['in1']:.2f} / "
+                    f"{e[f'{h:g}']['in2']:.2f}" if f"{h:g}" in e else "-" for h in HORIZONS]
+                 for e in r["by_minute"]]
+        page.table(["minute"] + [f"T = {h:g} s" for h in HORIZONS], cells)
+    page.finish()
     return 0
 
 

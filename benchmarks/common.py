@@ -1,8 +1,10 @@
 """Shared helpers of the benchmark scripts: trial conditions, engine runs, reference predictors.
 
 Everything here goes through the pure core (simulator, kernel, streaming engine); nothing is
-hard-coded.  Conditions are named dicts around the default trial of issue 3 (carrier, SS6,
-20 kn, head seas, long-crested, 5 cm probe noise).
+hard-coded.  Conditions are named dicts around the default trial (carrier, SS6, 20 kn, head
+seas, long-crested, 5 cm probe noise).  The figures are scored with the app's
+``evaluation.score``; :class:`Report` prints them and, with ``--docs``, writes them as a page
+of docs/validation (:mod:`docs_page`).
 
 Reference predictors (scored on the same prediction instants as the engine):
 
@@ -28,6 +30,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
@@ -36,6 +39,8 @@ from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa:
 from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
 from ship_motion_predictor.engine.wave_forecast import build_state_space, burg  # noqa: E402
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES  # noqa: E402
+
+from docs_page import DOCS_DIR, Report, md_table  # noqa: E402,F401
 
 DEFAULT_CONDITION = {"sea_state": 6, "speed_kn": 20.0, "heading_deg": 0.0, "spreading": 0.0,
                      "noise_m": 0.05}
@@ -107,27 +112,6 @@ def horizon_index(horizons_s, dt: float) -> np.ndarray:
     return np.rint(np.asarray(horizons_s, float) / dt).astype(int)
 
 
-def relative_errors(stamps, traj, valid, t_pitch, pitch, horizons_s, dt, t_from, stds=None):
-    """Per horizon: relative rms error (and 1/2-sigma coverage) over prediction instants
-    stamps >= t_from whose target t + T lies in the pitch record."""
-    rel, c1, c2, n = [], [], [], []
-    for h, i in zip(horizons_s, horizon_index(horizons_s, dt)):
-        ok = valid & (stamps >= t_from - 1e-9) & (stamps + h <= t_pitch[-1] + 1e-9)
-        ok &= np.isfinite(traj[:, i])
-        truth = np.interp(stamps[ok] + h, t_pitch, pitch)
-        err = traj[ok, i] - truth
-        rel.append(float(np.sqrt(np.mean(err ** 2) / np.mean(truth ** 2))))
-        n.append(int(ok.sum()))
-        if stds is not None:
-            z = np.abs(err) / stds[ok, i]
-            c1.append(float(np.mean(z <= 1.0)))
-            c2.append(float(np.mean(z <= 2.0)))
-    out = {"relative_rms_error": rel, "samples": n}
-    if stds is not None:
-        out["coverage_1sigma"], out["coverage_2sigma"] = c1, c2
-    return out
-
-
 def fir_bound(eta, pitch, dt: float, horizons_s, effective_length_s: float = 36.0,
               split: int | None = None) -> list[float]:
     """Linear-optimal bound: LS FIR (tau_e of past probe samples -> theta(t+T)) per horizon.
@@ -180,20 +164,22 @@ def ar_pitch_forecast(pitch, dt: float, horizons_s, order: int = 32, decimation:
 
 # ------------------------------------------------------------------------ output helpers
 
-def parser(description: str) -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=description)
-    ap.add_argument("--quick", action="store_true", help="short smoke run (shorter trials)")
-    ap.add_argument("--json", action="store_true", help="also print one JSON object at the end")
-    ap.add_argument("--seed", type=int, default=1, help="trial seed (default 1)")
+def add_flags(ap: argparse.ArgumentParser, quick_help: str) -> argparse.ArgumentParser:
+    """The flags every benchmark has: ``--quick``, ``--docs`` and ``--docs-dir``."""
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    ap.add_argument("--docs", action="store_true",
+                    help=f"also write the figures as {DOCS_DIR}/<script>.md (MyST)")
+    ap.add_argument("--docs-dir", default=None, metavar="DIR",
+                    help=f"folder of the --docs page (default {DOCS_DIR})")
     return ap
 
 
-def md_table(headers, rows) -> str:
-    lines = ["| " + " | ".join(str(h) for h in headers) + " |",
-             "|" + "|".join("---" for _ in headers) + "|"]
-    for r in rows:
-        lines.append("| " + " | ".join(str(x) for x in r) + " |")
-    return "\n".join(lines)
+def parser(description: str) -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=description)
+    add_flags(ap, "short run (shorter trials, fewer conditions)")
+    ap.add_argument("--json", action="store_true", help="also print one JSON object at the end")
+    ap.add_argument("--seed", type=int, default=1, help="trial seed (default 1)")
+    return ap
 
 
 def fmt(x, spec: str = ".3f") -> str:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 3 section 3.4: compute cost of the streaming engine and of the offline evaluation.
+"""Compute cost of the streaming engine and of the offline evaluation.
 
 * Streaming step: wall time of one ``StreamingPredictor.push`` per 10 Hz sample (one grid step:
   ring buffer, hygiene, 121 x 360 mat-vec for the 36 s kernel over T = 0..12 s, and for
@@ -20,7 +20,7 @@
 Targets: < 200 us median per step; >= 200x real time.  The machine is shared (2 cores), so
 figures vary from run to run by tens of per cent.
 
-    python benchmarks/compute.py [--quick] [--json]
+    python benchmarks/compute.py [--quick] [--docs] [--json]
 """
 
 from __future__ import annotations
@@ -91,14 +91,25 @@ def step_times(setup, t, eta, pitch, method, with_pitch, warm=600, threaded=Fals
     return dts * 1e6, eng
 
 
-def main(argv=None):
+ABOUT = """The compute cost of the streaming engine per 10 Hz sample (one grid step: input hygiene,
+the 36 s kernel over T = 0..12 s, for hybrid and adaptive the Kalman/AR wave forecast and their
+periodic refits), with the background jobs run inline (as offline evaluation runs them) and in
+the node's worker thread (the data path alone), and the offline evaluation of a trial as a
+multiple of real time, on a linear-simulation trial of the carrier (SS6, 20 kn, head seas).
+These are wall times: they depend on the machine and on the load shown above."""
+
+METHODS = ("adaptive", "kernel", "hybrid")
+
+
+def main(argv=None) -> int:
     args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    page = common.Report(args, __file__, "Compute cost", ABOUT, argv)
     dur = 300.0 if args.quick else 1200.0
     trial, setup = common.simulate_condition(common.CONDITIONS[0], dur, args.seed)
     t, eta, pitch = trial.t_s, trial["eta_probe"], trial["pitch"]
     rows, res = [], {"benchmark": "compute", "steps": {}}
-    for method in ("kernel", "hybrid"):
-        for with_pitch in (False, True):
+    for method in METHODS:
+        for with_pitch in (False, True) if method != "adaptive" else (True,):
             us, eng = step_times(setup, t, eta, pitch, method, with_pitch)
             key = f"{method}{' + pitch' if with_pitch else ''}"
             med, p99 = float(np.median(us)), float(np.percentile(us, 99))
@@ -108,13 +119,13 @@ def main(argv=None):
                                  "wave_model_refits": eng.forecaster.refits}
             rows.append([key, f"{med:.0f}", f"{p99:.0f}", f"{us.max():.0f}",
                          f"{100 * over:.1f}", us.size])
-    print(f"Streaming step per 10 Hz sample (36 s kernel, T = 0..12 s, {dur / 60:g}-min "
-          f"default trial after a 60 s warm-up)\n")
-    print(common.md_table(["method", "median (us)", "p99 (us)", "max (us)", "> 200 us (%)",
-                           "steps"], rows))
+    page.heading("Streaming step")
+    page.text(f"Per 10 Hz sample (36 s kernel, T = 0..12 s, {dur / 60:g}-min default trial "
+              f"after a 60 s warm-up); background jobs inline.")
+    page.table(["method", "median (us)", "p99 (us)", "max (us)", "> 200 us (%)", "steps"], rows)
     rows = []
     res["data_path"] = {}
-    for method in ("kernel", "hybrid"):
+    for method in METHODS:
         us, eng = step_times(setup, t, eta, pitch, method, True, threaded=True)
         key = f"{method} + pitch"
         job_ms = np.array(JOB_S) * 1e3
@@ -127,23 +138,27 @@ def main(argv=None):
         rows.append([key, f"{med:.0f}", f"{p99:.0f}", f"{us.max():.0f}", job_ms.size,
                      f"{np.median(job_ms):.1f}", f"{job_ms.max():.1f}",
                      eng.counters["background_waits"]])
-    print("\nData path alone: the same steps with the background jobs in the node's worker "
-          "thread (p99/max over every step)\n")
-    print(common.md_table(["method", "median (us)", "p99 (us)", "max (us)", "jobs",
-                           "job median (ms)", "job max (ms)", "waits"], rows))
+    page.heading("Data path alone")
+    page.text("The same steps with the background jobs in the node's worker thread (p99/max "
+              "over every step).")
+    page.table(["method", "median (us)", "p99 (us)", "max (us)", "jobs", "job median (ms)",
+                "job max (ms)", "waits"], rows)
     rows = []
     res["offline"] = {}
     kernel = setup.kernel()
-    for method in ("kernel", "hybrid"):
+    for method in METHODS:
         with common.Timer() as tm:
             evaluate(t, eta, t, pitch, kernel, StreamingConfig(method=method))
         res["offline"][method] = {"seconds": tm.s, "realtime_factor": dur / tm.s}
         rows.append([method, f"{tm.s:.2f}", f"{dur / tm.s:.0f}x"])
-    print(f"\nOffline evaluation of a {dur / 60:g}-min trial (evaluation.evaluate, streaming "
-          f"engine, online pitch, 13 horizons)\n")
-    print(common.md_table(["method", "seconds", "real-time factor"], rows))
+    page.heading("Offline evaluation")
+    page.text(f"A {dur / 60:g}-min trial (``evaluation.evaluate``, streaming engine, online "
+              f"pitch, 13 horizons).")
+    page.table(["method", "seconds", "real-time factor"], rows)
     common.emit_json(args, res)
+    page.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

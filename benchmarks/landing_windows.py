@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""Issue 10: landing-window go calls scored against the actual deck motion (the calls of
+"""Landing windows: go calls scored against the actual deck motion (the calls of
 ``evaluate --windows``), the predictor beside the baseline (go when the motion now is within
 limits), with the trade-off curve over the margin k and the bound of a perfect forecast.
 
 On the carrier bags in bags/ and on simulated trials (SS5 and SS6, 20 kn, head seas,
-long-crested, 5 cm probe noise, 20 min each, seeds 1..3 by default), method hybrid, minimum
+long-crested, 5 cm probe noise, 20 min each, seeds 1..3 by default), method adaptive, minimum
 window 5 s, the default limits, window rule ``trusted`` (``--rules`` adds ``trusted_start``).
 Printed:
 
@@ -23,12 +23,12 @@ Printed:
 ``notice %`` (a secondary figure, not the goal's): the share of quiet periods holding a
 window announced >= 5 s before the window's own start (the period may have begun earlier).
 
-Goal (issue 10): false go < 1 % while announcing >= 70 % of the quiet periods >= 5 s ahead
+Goal: false go < 1 % while announcing >= 70 % of the quiet periods >= 5 s ahead
 at k = 2.  ``--max-horizon`` (the predictor's ``max_horizon_s``, default 12 s) and
 ``--trust-threshold`` (its ``trust_threshold``, default 0.5) show what a longer forecast and
 a trust horizon limited by the std's calibration instead of a skill threshold give.
 
-    python benchmarks/landing_windows.py [--quick] [--json] [--seed N] [--method M] [--k LIST]
+    python benchmarks/landing_windows.py [--quick] [--docs] [--json] [--seed N] [--method M] [--k LIST]
         [--rules trusted,trusted_start] [--max-horizon S] [--trust-threshold X]
 """
 
@@ -199,9 +199,17 @@ def pooled_calibration(results: list[dict]) -> dict:
             for key, (n, e2, s2, inside) in sums.items()}
 
 
-def main(argv=None):
+ABOUT = """Landing-window go calls (``evaluate --windows``) scored against the actual deck motion:
+the predictor's calls beside a baseline (go when the motion now is within the limits) and the
+bound of a perfect forecast, with the trade-off over the margin k and the calibration of the
+deck trajectory's std.  On the carrier bags in bags/ and on linear-simulation trials of the
+carrier (SS5 and SS6, 20 kn head seas, long-crested, 5 cm probe noise); minimum window 5 s,
+the default limits."""
+
+
+def main(argv=None) -> int:
     ap = common.parser(__doc__.split("\n")[1])
-    ap.add_argument("--method", default="hybrid", choices=METHODS)
+    ap.add_argument("--method", default="adaptive", choices=METHODS)
     ap.add_argument("--k", default="1,1.5,2,2.5", help="margins k of the trade-off curve, "
                     "comma-separated (k = 2 always; the per-trial table shows k = 2)")
     ap.add_argument("--rules", default=TRUSTED, help="window rules, comma-separated "
@@ -211,6 +219,7 @@ def main(argv=None):
     ap.add_argument("--trust-threshold", type=float, default=DEFAULT_TRUST_THRESHOLD,
                     help="online relative rms error up to which a horizon is trusted")
     args = ap.parse_args(argv)
+    out_page = common.Report(args, __file__, "Landing windows", ABOUT, argv)
     ks = sorted({2.0} | {float(x) for x in args.k.split(",")})
     names = tuple(args.rules.split(","))
     settings = rules(ks, names)
@@ -233,14 +242,15 @@ def main(argv=None):
                 setup = common.trial_setup(trial, config).resolved()
                 trials.append((f"SS{ss}", f"sim SS{ss} seed {seed}",
                                run_trial(bag, setup, settings, args.trust_threshold, cal_h)))
-    print(f"Landing windows, method {args.method}, minimum 5 s, default limits, T_max "
-          f"{args.max_horizon:g} s, trust threshold {args.trust_threshold:g}; bags/ and "
-          f"simulated trials ({duration / 60:g} min, 20 kn head seas, long-crested, "
-          f"5 cm noise)\n\nPer trial, k = 2:\n")
+    out_page.text(f"Method {args.method}, minimum 5 s, default limits, T_max "
+                  f"{args.max_horizon:g} s, trust threshold {args.trust_threshold:g}; bags/ and "
+                  f"simulated trials ({duration / 60:g} min, 20 kn head seas, long-crested, "
+                  f"5 cm noise).")
+    out_page.heading("Per trial, k = 2")
     head = ["trial", "calls", "trust (s)", "go calls", "false gos", "false go %", "quiet",
             ">= 5 s ahead", "avail. %", "median lead (s)", "false ann. %", "notice %"]
     who_trial = names + ("baseline", "perfect k=2")
-    print(common.md_table(head, [row(n, w, who) for _, n, w in trials for who in who_trial]))
+    out_page.table(head, [row(n, w, who) for _, n, w in trials for who in who_trial])
     out = {"benchmark": "landing_windows", "method": args.method, "duration_s": duration,
            "max_horizon_s": args.max_horizon, "trust_threshold": args.trust_threshold,
            "trials": [{"group": g, "name": n, "windows": w} for g, n, w in trials],
@@ -266,17 +276,21 @@ def main(argv=None):
                 "{} / {}".format(common.fmt(cal[f"{joint} {h:g}"][0], ".2f"),
                                  common.fmt(100 * cal[f"{joint} {h:g}"][1], ".0f"))
                 for h in cal_h])
-    print("\nPooled: the trade-off curve over k, the baseline and the perfect-forecast bound "
-          "(goal at k = 2: false go < 1 %, >= 70 % of the quiet periods announced >= 5 s "
-          "ahead)\n")
-    print(common.md_table(["trials", "calls", "go calls", "false gos", "false go %", "quiet",
-                           ">= 5 s ahead", "avail. %", "announcements", "false ann. %",
-                           "notice %"], prow))
-    print("\nCalibration of the deck trajectory's std (pooled): rms error / rms std, "
-          "% of errors inside 2 std (a calibrated Gaussian std: 1.00 / 95)\n")
-    print(common.md_table(["trials", "joint"] + [f"{h:g} s" for h in cal_h], crow))
+    out_page.heading("Pooled")
+    out_page.text("The trade-off curve over k, the baseline and the perfect-forecast bound "
+                  "(goal at k = 2: false go < 1 %, >= 70 % of the quiet periods announced "
+                  ">= 5 s ahead).")
+    out_page.table(["trials", "calls", "go calls", "false gos", "false go %", "quiet",
+                    ">= 5 s ahead", "avail. %", "announcements", "false ann. %",
+                    "notice %"], prow)
+    out_page.heading("Calibration of the deck trajectory's std")
+    out_page.text("Pooled: rms error / rms std, % of errors inside 2 std (a calibrated "
+                  "Gaussian std: 1.00 / 95).")
+    out_page.table(["trials", "joint"] + [f"{h:g} s" for h in cal_h], crow)
     common.emit_json(args, out)
+    out_page.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,7 +1,8 @@
 """End-to-end latency and CPU of the predictor node against a trivial relay, in one run.
 
-    cd /work/main && PYTHONPATH=$PWD AMENT_PREFIX_PATH=$PWD/.venv \\
-        .venv/bin/python benchmarks/latency.py [--duration-s 60] [--method hybrid] [--json]
+    python benchmarks/latency.py [--quick] [--docs] [--duration-s 60] [--method adaptive] [--json]
+
+(from the repository root, with the package installed in the interpreter's environment).
 
 Processes: the installed ``predictor`` executable, a relay (this file with ``--relay``: an
 rclpy node that turns each /wave_height PointStamped into a PoseWithCovarianceStamped on
@@ -17,7 +18,7 @@ Also from the predictor's /diagnostics over the measured period: its own data-pa
 input message (``compute_ms_max``: engine step + publishing, the maximum of each 1 s period),
 and its background jobs (periodic heavy work in a worker thread) and the waits for them.
 
-Goal (issue 4, section 5): predictor p99 - relay p99 < 1 ms; predictor CPU < 5 % of a core.
+Goal: predictor p99 - relay p99 < 1 ms; predictor CPU < 5 % of a core.
 The machine is shared: the relay's own p99 shows how much scheduling noise a run had.
 """
 
@@ -34,6 +35,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
 
 HORIZON_S = 6.0
 T0 = 1_767_225_600.0
@@ -237,12 +242,20 @@ def bench(args) -> dict:
     return res
 
 
+ABOUT = """End-to-end latency and CPU of the predictor node against a trivial relay node, in one
+run: this process publishes /wave_height (a linear-simulation record of the carrier, SS6) to
+both at 10 Hz real time and takes the receipt of each output minus the publish instant of its
+input; CPU from /proc.  The relay's own figures show the scheduling noise of the run: these
+are wall-clock figures on a shared machine, under the load shown above."""
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    common.add_flags(ap, "10 s measured instead of --duration-s")
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--duration-s", type=float, default=60.0)
     ap.add_argument("--rate-hz", type=float, default=10.0)
-    ap.add_argument("--method", choices=["kernel", "hybrid"], default="hybrid")
+    ap.add_argument("--method", choices=["adaptive", "kernel", "hybrid"], default="adaptive")
     ap.add_argument("--no-trajectory", dest="trajectory", action="store_false",
                     help="predictor without predicted_pitch_trajectory")
     ap.add_argument("--json", action="store_true")
@@ -251,31 +264,35 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.relay:
         return relay_main()
+    if args.quick:
+        args.duration_s = 10.0
+    page = common.Report(args, __file__, "Latency", ABOUT, argv)
     res = bench(args)
     if args.json:
         print(json.dumps(res, indent=1))
-    else:
-        p, r = res["predictor"], res["relay"]
-        print(f"{res['sent']} samples at {res['rate_hz']:g} Hz over {res['duration_s']:.1f} s, "
-              f"method {res['method']}, trajectory {'on' if res['trajectory'] else 'off'}")
-        print(f"  relay      median {r['median_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  max "
-              f"{r['max_ms']:.3f} ms  ({r['n']} matched)  CPU {res['relay_cpu_percent']:.2f} %")
-        print(f"  predictor  median {p['median_ms']:.3f} ms  p99 {p['p99_ms']:.3f} ms  max "
-              f"{p['max_ms']:.3f} ms  ({p['n']} matched)  CPU "
-              f"{res['predictor_cpu_percent']:.2f} %")
-        print(f"  added: median {res['added_median_ms']:.3f} ms, p99 {res['added_p99_ms']:.3f} "
-              f"ms; ratio median {res['median_ratio']:.2f}, p99 {res['p99_ratio']:.2f}; goal "
-              f"(< 1 ms added at p99, < 5 % CPU) {'met' if res['goal_met'] else 'NOT met'}")
-        pa = res["paired_added_ms"]
-        print(f"  paired (same input, predictor receipt - relay receipt): median "
-              f"{pa['median']:.3f} ms, p99 {pa['p99']:.3f} ms")
-        if "predictor_compute_ms" in res:
-            c, b = res["predictor_compute_ms"], res["background"]
-            print(f"  predictor data path per message (its diagnostics): mean {c['mean']:.3f} "
-                  f"ms, per-second max: median {c['max_median']:.3f} ms, largest "
-                  f"{c['max']:.3f} ms over {c['periods']} s; background jobs "
-                  f"{b['background_jobs']} (waits {b['background_waits']}), refits "
-                  f"{b['wave_model_refits']}")
+    p, r = res["predictor"], res["relay"]
+    page.text(f"{res['sent']} samples at {res['rate_hz']:g} Hz over {res['duration_s']:.1f} s, "
+              f"method {res['method']}, trajectory {'on' if res['trajectory'] else 'off'}.")
+    page.table(["node", "median (ms)", "p99 (ms)", "max (ms)", "matched", "CPU (%)"],
+               [["relay", f"{r['median_ms']:.3f}", f"{r['p99_ms']:.3f}", f"{r['max_ms']:.3f}",
+                 r["n"], f"{res['relay_cpu_percent']:.2f}"],
+                ["predictor", f"{p['median_ms']:.3f}", f"{p['p99_ms']:.3f}",
+                 f"{p['max_ms']:.3f}", p["n"], f"{res['predictor_cpu_percent']:.2f}"]])
+    pa = res["paired_added_ms"]
+    lines = [f"- added: median {res['added_median_ms']:.3f} ms, p99 {res['added_p99_ms']:.3f} "
+             f"ms; ratio median {res['median_ratio']:.2f}, p99 {res['p99_ratio']:.2f}; goal "
+             f"(< 1 ms added at p99, < 5 % CPU) {'met' if res['goal_met'] else 'NOT met'}",
+             f"- paired (same input, predictor receipt - relay receipt): median "
+             f"{pa['median']:.3f} ms, p99 {pa['p99']:.3f} ms"]
+    if "predictor_compute_ms" in res:
+        c, b = res["predictor_compute_ms"], res["background"]
+        lines.append(f"- predictor data path per message (its diagnostics): mean "
+                     f"{c['mean']:.3f} ms, per-second max: median {c['max_median']:.3f} ms, "
+                     f"largest {c['max']:.3f} ms over {c['periods']} s; background jobs "
+                     f"{b['background_jobs']} (waits {b['background_waits']}), refits "
+                     f"{b['wave_model_refits']}")
+    page.text("\n".join(lines))
+    page.finish()
     return 0
 
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 9: the ``adaptive`` prediction when the ship is not the predictor's model.
+"""Model mismatch: the ``adaptive`` prediction when the ship is not the predictor's model.
 
 Truth against model, each at SS5 and SS6, 20 kn, head seas, 5 cm probe noise, the realistic IMU
 (0.02 deg rms noise + 0.02 deg slow bias, the simulator's defaults), 40-min trials (``--quick``:
@@ -18,13 +18,14 @@ measured pitch alone, fitted on the first half), ``FIR limit`` (least squares, 3
 fitted on the scored half: a limit) and ``FIR+pitch limit`` (also 12 s of measured pitch up to
 k - 1: the limit of a fused predictor).  Then the error against minutes since the start, the
 coverage of the adaptive std (against the measured and the true pitch), the engine's CPU per
-grid step, and the issue's goals.
+grid step, and the goals.  Every figure is scored with ``evaluation.score``.
 
-    python benchmarks/model_mismatch.py [--quick] [--json] [--seed N] [--plot FILE.png]
+    python benchmarks/model_mismatch.py [--quick] [--docs] [--json] [--seed N] [--plot FILE.png]
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -37,6 +38,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import common  # noqa: E402
 
+from ship_motion_predictor.app.evaluation import score  # noqa: E402
 from ship_motion_predictor.engine.wave_forecast import build_state_space, burg  # noqa: E402
 from ship_motion_predictor.physics.kernel import pitch_kernel  # noqa: E402
 from ship_motion_predictor.physics.mss_rao import convert_mss  # noqa: E402
@@ -148,18 +150,17 @@ def run_engines(trial, model_kernel, true_kernel):
     return out
 
 
-def rel_error(traj, truth, rows, h):
-    ok = rows[(rows + h < truth.size)]
-    ok = ok[np.isfinite(traj[ok, h])]
-    e = traj[ok, h] - truth[ok + h]
-    return float(np.sqrt(np.mean(e**2) / np.mean(truth[ok + h] ** 2)))
+def scored(run, target, t, rows, horizons=HORIZONS) -> dict:
+    """``evaluation.score`` of one engine's (trajectories, stds) against ``target`` over the
+    prediction instants t[rows] (whatever their distance from the start)."""
+    traj, std = run
+    valid = np.zeros(t.size, bool)
+    valid[rows] = True
+    return score(t, traj, valid, horizons, t, target, StreamingConfig(), -math.inf, std)
 
 
-def coverage(traj, std, target, rows, h):
-    ok = rows[(rows + h < target.size)]
-    ok = ok[np.isfinite(traj[ok, h]) & np.isfinite(std[ok, h])]
-    z = np.abs(traj[ok, h] - target[ok + h]) / std[ok, h]
-    return float(np.mean(z <= 1.0)), float(np.mean(z <= 2.0))
+def coverage(r: dict) -> list[tuple[float, float]]:
+    return list(zip(r["coverage_1sigma"], r["coverage_2sigma"]))
 
 
 def ar_pitch(measured, truth, split: int, hs, order: int = 32, d: int = 5):
@@ -209,24 +210,25 @@ def run_case(key: str, sea_state: int, duration: float, seed: int) -> dict:
     rows = np.arange(split, n)
     idx = [int(round(h * cfg.rate_hz)) for h in HORIZONS]
     n_taps = int(round(36.0 * cfg.rate_hz))
-    res = {m: [rel_error(runs[m][0], truth, rows, i) for i in idx]
+    t = trial.t_s
+    res = {m: scored(runs[m], truth, t, rows)["relative_rms_error"]
            for m in ("kernel", "hybrid", "adaptive", "hybrid true")}
     res["AR pitch"] = ar_pitch(imu, truth, split, idx)
     res["FIR limit"] = fir_limit(eta, imu, truth, split, idx, n_taps)
     res["FIR+pitch limit"] = fir_limit(eta, imu, truth, split, idx, n_taps,
                                        int(round(12.0 * cfg.rate_hz)))
-    cov = {}
-    for m in ("hybrid", "adaptive"):
-        cov[m] = {"measured": [coverage(*runs[m], imu, rows, i) for i in idx],
-                  "true": [coverage(*runs[m], truth, rows, i) for i in idx]}
+    cov = {m: {"measured": coverage(scored(runs[m], imu, t, rows)),
+               "true": coverage(scored(runs[m], truth, t, rows))}
+           for m in ("hybrid", "adaptive")}
     block = int(round(120.0 * cfg.rate_hz))  # error against minutes since the start, 2-min
-    minutes = {m: {f"{h:g}": [rel_error(runs[m][0], truth, np.arange(b, min(b + block, n)),
-                                        int(round(h * cfg.rate_hz)))
-                              for b in range(0, n - block + 1, block)]
-                   for h in (3.0, 6.0)} for m in ("hybrid", "adaptive", "hybrid true")}
+    starts = range(0, n - block + 1, block)
+    per_block = {m: [scored(runs[m], truth, t, np.arange(b, min(b + block, n)), [3.0, 6.0])
+                     for b in starts] for m in ("hybrid", "adaptive", "hybrid true")}
+    minutes = {m: {f"{h:g}": [r["relative_rms_error"][j] for r in per_block[m]]
+                   for j, h in enumerate((3.0, 6.0))} for m in per_block}
     w5 = np.arange(int(300 * cfg.rate_hz), int(600 * cfg.rate_hz))  # minutes 5-10
-    i6 = idx[HORIZONS.index(6.0)]
-    cold = {m: rel_error(runs[m][0], truth, w5, i6) for m in ("adaptive", "hybrid true")}
+    cold = {m: scored(runs[m], truth, t, w5, [6.0])["relative_rms_error"][0]
+            for m in ("adaptive", "hybrid true")}
     ad_cpu, hy_cpu = runs["adaptive cpu_us"], runs["hybrid cpu_us"]
     return {"case": key, "label": label, "sea_state": sea_state, "errors": res,
             "coverage": cov, "minutes": minutes, "cold_start_6s": cold,
@@ -285,56 +287,70 @@ def plot(results, path):
     fig.savefig(path, dpi=100)
 
 
-def main(argv=None):
+ABOUT = """The streaming engine (kernel, hybrid, adaptive) when the simulated ship is not the
+predictor's model: a pitch RAO off in gain and phase, a natural frequency 8 % off, the S175
+ShipX RAOs against a closed-form model, short-crested seas; 20 kn head seas, 5 cm probe noise,
+a realistic IMU.  Each engine learns on the first half of a linear-simulation trial and is
+scored (relative rms error sigma_eps / sigma_theta, ``evaluation.score``) on the second half
+against the true pitch, beside a motion-only AR predictor and least-squares FIR limits fitted
+on the scored half itself."""
+
+
+def main(argv=None) -> int:
     ap = common.parser(__doc__.split("\n")[0])
     ap.add_argument("--plot", metavar="FILE.png", help="error against minutes, T = 6 s")
     ap.add_argument("--cases", default=None, help="subset of abcde")
     args = ap.parse_args(argv)
+    out = common.Report(args, __file__, "Model mismatch", ABOUT, argv)
     duration = 960.0 if args.quick else 2400.0
     cases = args.cases or ("abe" if args.quick else "abcde")
     seas = (6,) if args.quick else (5, 6)
-    print(f"Model mismatch (issue 9): {duration / 60:g}-min trials, seed {args.seed}, learn on "
-          f"the first half, relative rms error against the true pitch on the second half\n")
+    out.text(f"{duration / 60:g}-min trials, seed {args.seed}, learn on the first half, "
+             f"relative rms error against the true pitch on the second half.  The CPU figures "
+             f"per grid step are thread CPU time on a shared machine (see the load above).")
     results, all_goals = [], []
     for key in cases:
         for ss in seas:
             r = run_case(key, ss, duration, args.seed)
             results.append(r)
             e = r["errors"]
-            print(f"**({key}) {r['label']}, SS{ss}**\n")
-            print(common.md_table(["method"] + [f"{h:g} s" for h in HORIZONS],
-                                  [[m] + [common.fmt(x) for x in e[m]] for m in COLUMNS]))
+            out.heading(f"({key}) {r['label']}, SS{ss}")
+            out.table(["method"] + [f"{h:g} s" for h in HORIZONS],
+                      [[m] + [common.fmt(x) for x in e[m]] for m in COLUMNS])
             cov = r["coverage"]["adaptive"]
-            print("\nadaptive std coverage 1/2 sigma, measured pitch: "
-                  + ", ".join(f"{h:g} s {a:.2f}/{b:.2f}" for h, (a, b) in
-                              zip(HORIZONS, cov["measured"]))
-                  + "; true pitch: " + ", ".join(f"{a:.2f}/{b:.2f}" for a, b in cov["true"]))
+            out.table(["adaptive std coverage 1/2 sigma"] + [f"{h:g} s" for h in HORIZONS],
+                      [[who] + [f"{a:.2f}/{b:.2f}" for a, b in cov[who]]
+                       for who in ("measured", "true")])
             m6 = r["minutes"]
-            print("error at 6 s by 2-min block, hybrid: " + " ".join(
-                f"{x:.2f}" for x in m6["hybrid"]["6"]) + "; adaptive: " + " ".join(
-                f"{x:.2f}" for x in m6["adaptive"]["6"]))
+            out.table(["error at 6 s by 2-min block"] + [f"{2 * j}-{2 * j + 2} min" for j in
+                                                         range(len(m6["hybrid"]["6"]))],
+                      [[m] + [common.fmt(x, ".2f") for x in m6[m]["6"]]
+                       for m in ("hybrid", "adaptive", "hybrid true")])
             c = r["cost_us"]
             st = r["status"]
-            print(f"engine push per grid step (CPU, background jobs apart): adaptive median "
-                  f"{c['adaptive_median']:.0f} us, p99 {c['adaptive_p99']:.0f} us; hybrid "
-                  f"{c['hybrid_median']:.0f} / {c['hybrid_p99']:.0f} us; background job "
-                  f"(adaptive engine) CPU median {c['job_median']:.0f} us; "
-                  f"state {st['state']}, skill vs prior at "
-                  f"6 s {st['skill_vs_prior']:.2f}, effective samples "
-                  f"{st['effective_samples']:.0f}")
+            out.text(f"Engine push per grid step (CPU, background jobs apart): adaptive median "
+                     f"{c['adaptive_median']:.0f} us, p99 {c['adaptive_p99']:.0f} us; hybrid "
+                     f"{c['hybrid_median']:.0f} / {c['hybrid_p99']:.0f} us; background job "
+                     f"(adaptive engine) CPU median {c['job_median']:.0f} us; "
+                     f"state {st['state']}, skill vs prior at "
+                     f"6 s {st['skill_vs_prior']:.2f}, effective samples "
+                     f"{st['effective_samples']:.0f}.")
+            lines = []
             for text, ok in goals(r):
                 all_goals.append((f"({key}) SS{ss}: {text}", ok))
-                print(f"- {text}: {'met' if ok else 'NOT met'}")
-            print(flush=True)
+                lines.append(f"- {text}: {'met' if ok else 'NOT met'}")
+            out.text("\n".join(lines))
     met = sum(ok for _, ok in all_goals)
-    print(f"Goals met: {met} of {len(all_goals)}")
+    out.text(f"Goals met: {met} of {len(all_goals)}.")
     if args.plot:
         plot(results, args.plot)
         print(f"plot: {args.plot}")
     common.emit_json(args, {"benchmark": "model_mismatch", "duration_s": duration,
                             "seed": args.seed, "horizons_s": HORIZONS, "results": results,
                             "goals": [{"goal": g, "met": ok} for g, ok in all_goals]})
+    out.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

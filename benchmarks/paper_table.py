@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 2 section 6: Kaplan's truncated kernel against the paper, and the simulate/evaluate time.
+"""Kaplan's truncated kernel against the paper, and the simulate/evaluate time.
 
 For the carrier at 20 and 30 kn in SS5 and SS6 (head seas, long-crested, 20-minute trials,
 no probe noise -- the paper's model tests), each trial is simulated and written as a bag
@@ -10,7 +10,7 @@ Kaplan's 0.36-0.49 just under 6 s; then heave alike (K_z, Eqs. 29-32, the same t
 scored against the bag's /sim/heave; Kaplan gives no heave figures); then the seconds each
 step of one 20-minute trial takes.
 
-    python benchmarks/paper_table.py [--quick] [--json]
+    python benchmarks/paper_table.py [--quick] [--docs] [--json]
 """
 
 from __future__ import annotations
@@ -31,8 +31,18 @@ from ship_motion_predictor.sim.simulator import simulate  # noqa: E402
 HORIZONS = [0.0, 2.0, 4.0, 5.5, 6.0, 8.0]
 
 
-def main(argv=None):
+ABOUT = """The truncated kernel of Kaplan (1969), Eq. 39 (tau_e = 36 s, 10 Hz), against the paper's
+figures: the carrier at 20 and 30 kn in SS5 and SS6, head seas, long-crested, no probe noise
+(the paper's model tests), each a linear-simulation trial written as a bag and evaluated with
+``evaluation.evaluate_bag`` (the code path of ``ship-motion-predictor simulate`` and
+``evaluate``, method kernel): the relative rms error sigma_eps / sigma_theta per horizon
+beside Kaplan's 0.36-0.49 just under 6 s, heave alike (K_z, Eqs. 29-32; the paper gives no
+heave figures), and the time each step of one trial takes."""
+
+
+def main(argv=None) -> int:
     args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    page = common.Report(args, __file__, "Kaplan's kernel against the paper", ABOUT, argv)
     duration = 300.0 if args.quick else 1200.0
     rows, heave_rows, results, timing = [], [], [], None
     with tempfile.TemporaryDirectory() as tmp:
@@ -65,20 +75,25 @@ def main(argv=None):
                                 "samples": r["samples"], "heave_relative_rms_error": ez,
                                 "heave_correlation": r["heave_correlation"],
                                 "heave_rms_m": r["heave_rms_m"][0]})
-    print(f"Kernel relative rms error sigma_eps/sigma_theta (truncated kernel, Eq. 39, "
-          f"tau_e 36 s, 10 Hz), head seas, long-crested, {duration / 60:g}-min trials, "
-          f"seed {args.seed}\n")
+    page.text(f"Kernel relative rms error sigma_eps/sigma_theta (truncated kernel, Eq. 39, "
+              f"tau_e 36 s, 10 Hz), head seas, long-crested, {duration / 60:g}-min trials, "
+              f"seed {args.seed}.")
     head = ["sea", "V (kn)"] + [f"T={h:g} s" for h in HORIZONS] + ["Kaplan, just under 6 s"]
-    print(common.md_table(head, rows))
-    print("\nHeave sigma_eps/sigma_z, the same trials (K_z truncated alike)\n")
-    print(common.md_table(["sea", "V (kn)"] + [f"T={h:g} s" for h in HORIZONS]
-                          + ["heave rms (m)"], heave_rows))
-    print(f"\nOne {duration / 60:g}-min trial ({timing['trial']}): simulate "
-          f"{timing['simulate_s']:.2f} s, write bag {timing['write_bag_s']:.2f} s, evaluate "
-          f"(read bag + streaming engine + score) {timing['evaluate_s']:.2f} s "
-          f"= {timing['realtime_factor']:.0f}x real time (target: evaluate < 5 s)")
+    page.table(head, rows)
+    page.heading("Heave")
+    page.text("sigma_eps/sigma_z on the same trials (K_z truncated alike).")
+    page.table(["sea", "V (kn)"] + [f"T={h:g} s" for h in HORIZONS] + ["heave rms (m)"],
+               heave_rows)
+    page.heading("Time")
+    page.text(f"One {duration / 60:g}-min trial ({timing['trial']}): simulate "
+              f"{timing['simulate_s']:.2f} s, write bag {timing['write_bag_s']:.2f} s, evaluate "
+              f"(read bag + streaming engine + score) {timing['evaluate_s']:.2f} s "
+              f"= {timing['realtime_factor']:.0f}x real time (target: evaluate < 5 s).  "
+              f"Wall time on the machine above, under the load shown.")
     common.emit_json(args, {"benchmark": "paper_table", "results": results, "timing": timing})
+    page.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

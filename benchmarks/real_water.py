@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 3 section 3.2: wave-forecast skill 1-5 s ahead on the real Spotter record.
+"""Wave-forecast skill 1-5 s ahead on the real Spotter record.
 
 Record: ``data/spotter1945_clallam_bay_2021_FLT.csv.xz`` (Sofar Spotter, 2.5 Hz,
 ~26 h), read with ``wave_record.read_spotter_csv`` (drift high-passed at 1/30 Hz, gaps kept,
@@ -21,7 +21,7 @@ Scores are over instants after those first 2 h (the plain AR's fit period).  Als
 the engine's input-hygiene counters on the whole record, with and without the robust
 (median/MAD) spike test.
 
-    python benchmarks/real_water.py [--quick] [--json] [--csv PATH]
+    python benchmarks/real_water.py [--quick] [--docs] [--json] [--csv PATH]
 """
 
 from __future__ import annotations
@@ -115,10 +115,18 @@ def fit_plain_ar(gt, gv, t_end):
     return a, q, int(j.size)
 
 
-def main(argv=None):
+ABOUT = """The wave forecast 1-5 s ahead on one real wave record: a Sofar Spotter buoy off Clallam
+Bay (2.5 Hz, about 26 h, ``data/spotter1945_clallam_bay_2021_FLT.csv.xz``), pushed sample by
+sample through the streaming engine (its input hygiene and the Kalman/AR forecaster of the
+hybrid), scored as relative rms error against the record itself beside an AR fitted once and
+persistence; and the engine's input-hygiene counters on the whole record."""
+
+
+def main(argv=None) -> int:
     ap = common.parser(__doc__.split("\n")[1])
     ap.add_argument("--csv", default=DEFAULT_CSV, help="Spotter *_FLT.csv")
     args = ap.parse_args(argv)
+    page = common.Report(args, __file__, "Wave forecast on a real record", ABOUT, argv)
     rec = read_spotter_csv(args.csv)
     t, eta = rec.t_s, rec.eta_m
     if args.quick:
@@ -171,23 +179,26 @@ def main(argv=None):
         rows.append([f"{L:g}"] + [f"{common.fmt(x)} ({common.fmt(m)})" for x, m in zip(sc, med)]
                     + [int(ok.sum())])
     hours = (t[-1] - t[0]) / 3600.0
-    print(f"Wave-forecast relative rms error on the Spotter record ({hours:.1f} h, "
-          f"{t.size} samples at 2.5 Hz, Hs ~ {4 * np.std(ec):.2f} m from the accepted samples); "
-          f"engine grid {GRID_DT} s, AR({ORDER}) on {GRID_DT * DECIMATION:g} s; scored after "
-          f"the first {FIT_S / 3600:g} h (plain AR fitted there on {n_fit} rows); engine run "
-          f"{tm.s:.1f} s.  Each cell: whole-record score (median of the hourly scores)\n")
-    print(common.md_table(["lead (s)", "Kalman AR (engine)", "plain AR (fit once)",
-                           "persistence", "samples"], rows))
-    print("\nInput hygiene on the record (engine counters; reader: "
-          + ", ".join(f"{k} {v}" for k, v in rec.counts.items()) + ")\n")
+    page.text(f"Relative rms error of the wave forecast ({hours:.1f} h, {t.size} samples at "
+              f"2.5 Hz, Hs ~ {4 * np.std(ec):.2f} m from the accepted samples); engine grid "
+              f"{GRID_DT} s, AR({ORDER}) on {GRID_DT * DECIMATION:g} s; scored after the first "
+              f"{FIT_S / 3600:g} h (plain AR fitted there on {n_fit} rows); engine run "
+              f"{tm.s:.1f} s.  Each cell: whole-record score (median of the hourly scores).")
+    page.table(["lead (s)", "Kalman AR (engine)", "plain AR (fit once)", "persistence",
+                "samples"], rows)
+    page.heading("Input hygiene")
+    page.text("Engine counters on the record; reader: "
+              + ", ".join(f"{k} {v}" for k, v in rec.counts.items()) + ".")
     hy = [[k, counters0.get(k, 0), counters.get(k, 0)] for k in HYGIENE]
-    print(common.md_table(["counter", "absolute limits only", "with robust spike test"], hy))
+    page.table(["counter", "absolute limits only", "with robust spike test"], hy)
     res.update({"benchmark": "real_water", "hours": hours, "grid_dt_s": GRID_DT,
                 "order": ORDER, "decimation": DECIMATION, "counters": counters,
                 "counters_absolute_limits_only": counters0, "reader_counts": rec.counts,
                 "engine_seconds": tm.s})
     common.emit_json(args, res)
+    page.finish()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

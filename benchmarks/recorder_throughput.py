@@ -1,7 +1,8 @@
 """Recorder throughput and player timing.
 
-    cd /work/main && AMENT_PREFIX_PATH=$PWD/.venv PYTHONPATH=$PWD \
-        .venv/bin/python benchmarks/recorder_throughput.py [--seconds 2] [--json out.json]
+    python benchmarks/recorder_throughput.py [--quick] [--docs] [--seconds 2] [--json out.json]
+
+(from the repository root, with the package installed in the interpreter's environment).
 
 1. raw ``mcap`` writer alone (zstd chunks) and our ``Rosbag2McapWriter`` alone (that same
    ``mcap.writer.Writer`` plus the rosbag2 bookkeeping: counts, chunk timing, fsync hook): small
@@ -28,6 +29,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import common  # noqa: E402
 
 from ship_motion_predictor.bags import messages as rm  # noqa: E402
 from ship_motion_predictor.bags import rosbag2 as rb  # noqa: E402
@@ -171,20 +175,33 @@ def player_timing(ros, workdir, seconds=5.0, hz=100.0):
             "schedule_drift_p99_ms": p(drift, 0.99)}
 
 
-def main(argv=None):
+ABOUT = """How fast the recorder keeps every message, and how closely the player keeps the recorded
+schedule: the raw ``mcap`` writer and the project's rosbag2 writer alone (small messages per
+second in one process), the ``recorder`` node fed at increasing rates until it loses a
+message, and the ``player`` node at 1x on a 100 Hz bag.  Wall-clock figures on a shared
+machine, under the load shown above."""
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    common.add_flags(ap, "0.5 s per rate step, rates up to 4000 msg/s")
     ap.add_argument("--seconds", type=float, default=2.0, help="duration of each rate step")
     ap.add_argument("--rates", default="1000,2000,4000,8000,16000",
                     help="publish rates to try (messages/s), ascending")
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.seconds, args.rates = 0.5, "1000,2000,4000"
+    page = common.Report(args, __file__, "Recorder throughput and player timing", ABOUT, argv)
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
     raw, ours = writer_rates()
-    print(f"raw mcap writer alone:         {raw:10.0f} msg/s")
-    print(f"Rosbag2McapWriter alone:       {ours:10.0f} msg/s")
+    page.heading("Writers alone")
+    page.table(["writer", "msg/s"], [["raw mcap writer", f"{raw:.0f}"],
+                                      ["Rosbag2McapWriter", f"{ours:.0f}"]])
+    steps = []
     results = {"raw_mcap_writer_msg_s": raw, "rosbag2_mcap_writer_msg_s": ours, "steps": []}
     ros = Ros()
     try:
@@ -195,26 +212,33 @@ def main(argv=None):
                 lossless = got == sent
                 results["steps"].append({"rate": rate, "achieved_publish_rate": achieved,
                                          "sent": sent, "recorded": got})
+                steps.append([f"{rate:.0f}", f"{achieved:.0f}", f"{got}/{sent}",
+                              "yes" if lossless else "LOSS"])
                 print(f"recorder at {rate:7.0f} msg/s (published {achieved:7.0f}/s): "
-                      f"{got}/{sent} recorded{'' if lossless else '  <- loss'}")
+                      f"{got}/{sent} recorded{'' if lossless else '  <- loss'}", flush=True)
                 if not lossless:
                     break
                 best = achieved
             results["recorder_lossless_msg_s"] = best
             results["recorder_to_raw_writer_ratio"] = best / raw
-            print(f"recorder without loss:         {best:10.0f} msg/s "
-                  f"(ratio to raw mcap writer {best / raw:.3f})")
+            page.heading("Recorder node")
+            page.text(f"{args.seconds:g} s per rate step.")
+            page.table(["rate (msg/s)", "published (msg/s)", "recorded", "lossless"], steps)
+            page.text(f"Recorder without loss: {best:.0f} msg/s (ratio to the raw mcap writer "
+                      f"{best / raw:.3f}).")
             timing = player_timing(ros, workdir)
             results["player"] = timing
-            print(f"player at 1x, 100 Hz:  interval error p50 {timing['interval_error_p50_ms']:.3f}"
-                  f" ms, p99 {timing['interval_error_p99_ms']:.3f} ms, max "
-                  f"{timing['interval_error_max_ms']:.3f} ms; schedule drift p99 "
-                  f"{timing['schedule_drift_p99_ms']:.3f} ms; {timing['received']}/"
-                  f"{timing['messages']} received")
+            page.heading("Player at 1x, 100 Hz")
+            page.text(f"Interval error p50 {timing['interval_error_p50_ms']:.3f} ms, p99 "
+                      f"{timing['interval_error_p99_ms']:.3f} ms, max "
+                      f"{timing['interval_error_max_ms']:.3f} ms; schedule drift p99 "
+                      f"{timing['schedule_drift_p99_ms']:.3f} ms; {timing['received']}/"
+                      f"{timing['messages']} received.")
     finally:
         ros.close()
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
+    page.finish()
     return 0
 
 

@@ -1,14 +1,16 @@
 """Replay of a 10-minute trial through the predictor at the highest rate that loses nothing.
 
-    cd /work/main && PYTHONPATH=$PWD AMENT_PREFIX_PATH=$PWD/.venv \\
-        .venv/bin/python benchmarks/replay.py [--bag bags/carrier_ss6_20kn_head.mcap] \\
+    python benchmarks/replay.py [--quick] [--docs] [--bag bags/carrier_ss6_20kn_head.mcap] \\
         [--rates 200,100,70,50,20,10,5,2,1] [--repeat 2] [--input-queue-depth 50] [--json]
+
+(from the repository root, with the package installed in the interpreter's environment).
 
 The installed ``player`` plays the bag's /wave_height and /ship/imu from its first
 /wave_height sample to the end (~625 s of bag time, the trial's valid part) with /clock, at a
 rate factor R; the installed ``predictor`` (use_sim_time, the bag's trial conditions, hybrid,
 6 s, ``--input-queue-depth`` = its /wave_height history depth, default the shipped 50) turns
-it into /predicted_pitch, which this process subscribes (reliable, depth 10000).
+it into /predicted_pitch (method hybrid, whose predictions do not depend on when the pitch
+arrives, so that each can be compared exactly with the offline engine's), which this process subscribes (reliable, depth 10000).
 
 A run *loses nothing* when the predictor received every /wave_height message the player sent
 (its diagnostics ``received`` counter) and this process received one prediction per valid grid
@@ -39,6 +41,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import common  # noqa: E402
 
 H = 6.0
 DT = 0.1
@@ -210,14 +215,29 @@ def run_once(bag: Path, prep: dict, rate: float, probe: Probe, env: dict, logs: 
             "wall_s": float(wall[-1] - wall[0]) if len(poses) > 1 else math.nan}
 
 
+ABOUT = """How fast a recorded trial can be replayed through the predictor node without losing
+anything: the ``player`` plays a 10-minute carrier bag (linear simulation) at a rate factor R
+into the ``predictor``; a run loses nothing when the predictor received every /wave_height
+message and this process received one prediction per valid grid instant, each equal to the
+offline streaming engine's on the same samples.  Rates are tried from the highest down.
+Wall-clock figures on a shared machine, under the load shown above."""
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--bag", type=Path, default=REPO / "bags" / "carrier_ss6_20kn_head.mcap")
+    common.add_flags(ap, "rates 50 and 20, one run each")
+    ap.add_argument("--bag", type=Path, default=Path("bags") / "carrier_ss6_20kn_head.mcap",
+                    help="the trial bag (default bags/carrier_ss6_20kn_head.mcap)")
     ap.add_argument("--rates", default="200,100,70,50,20,10,5,2,1")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--input-queue-depth", type=int, default=50)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.rates, args.repeat = "50,20", 1
+    if not args.bag.is_absolute() and not args.bag.exists():
+        args.bag = REPO / args.bag
+    page = common.Report(args, __file__, "Replay", ABOUT, argv)
     rates = sorted({float(r) for r in args.rates.split(",")}, reverse=True)
     env = dict(os.environ)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -227,9 +247,9 @@ def main(argv=None) -> int:
     os.environ.update({k: env[k] for k in ("AMENT_PREFIX_PATH", "ROS_DOMAIN_ID",
                                            "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     prep = prepare(args.bag)
-    print(f"bag {args.bag.name}: {prep['span_s']:.0f} s of bag time from its first "
-          f"/wave_height ({prep['n_sent']} samples, {len(prep['expected'])} valid predictions "
-          f"offline); predictor input_queue_depth {args.input_queue_depth}", flush=True)
+    page.text(f"Bag {args.bag.name}: {prep['span_s']:.0f} s of bag time from its first "
+              f"/wave_height ({prep['n_sent']} samples, {len(prep['expected'])} valid "
+              f"predictions offline); predictor input_queue_depth {args.input_queue_depth}.")
     ns = f"/replay_bench_{os.getpid()}"  # names of our own, whoever else is on the domain
     probe = Probe(ns)
     runs, best = [], None
@@ -254,17 +274,23 @@ def main(argv=None) -> int:
                     break
     finally:
         probe.close()
+    page.table(["rate", "achieved (x real time)", "wall (s)", "/wave_height lost",
+                "predictions lost", "differing", "result"],
+               [[f"{r['rate']:g}x", f"{r['speedup']:.1f}", f"{r['wall_s']:.1f}",
+                 r["wave_lost"], r["predictions_lost"], r["predictions_differing"],
+                 "lossless" if r["lossless"] else "LOSS"] for r in runs])
     if best:
-        print(f"highest lossless rate: {best[0]:g}x (achieved >= {best[1]:.1f}x real time, "
-              f"{prep['span_s'] / best[1] / 60:.2f} min wall for the {prep['span_s'] / 60:.1f}-min "
-              f"trial, {args.repeat} runs)")
+        page.text(f"Highest lossless rate: {best[0]:g}x (achieved >= {best[1]:.1f}x real "
+                  f"time, {prep['span_s'] / best[1] / 60:.2f} min wall for the "
+                  f"{prep['span_s'] / 60:.1f}-min trial, {args.repeat} runs).")
     else:
-        print("no rate lost nothing")
+        page.text("No rate lost nothing.")
     if args.json:
         print(json.dumps({"bag": str(args.bag), "span_s": prep["span_s"],
                           "input_queue_depth": args.input_queue_depth, "runs": runs,
                           "highest_lossless_rate": best[0] if best else None,
                           "speedup": best[1] if best else None}))
+    page.finish()
     return 0 if best else 1
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Issue 11 item 8: a day at sea.  Memory, counters and lost predictions over time.
+"""A day at sea.  Memory, counters and lost predictions over time.
 
-* engine: ``--engine-hours`` (default 24) of trial time through the streaming engine (hybrid,
+* engine: ``--engine-hours`` (default 24) of trial time through the streaming engine (adaptive,
   measured pitch fed), simulated hour by hour with fresh seeds (the sea changes every hour);
   per hour: resident memory of this process, the engine's fixed buffers, valid predictions
   against grid steps, the hygiene counters.
@@ -12,7 +12,7 @@
   latency: the recorder's receive time (sim clock) minus the data instant t = stamp - T
   (late = more than ``LATE_S`` of trial time).  ``--live-hours 0`` skips it.
 
-    python benchmarks/soak.py [--quick] [--engine-hours H] [--live-hours H] [--json]
+    python benchmarks/soak.py [--quick] [--docs] [--engine-hours H] [--live-hours H] [--json]
     python benchmarks/soak.py --engine-hours 0 --live-hours 1   # the 1 h live run at 10x
 """
 
@@ -28,6 +28,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
 
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.engine import StreamingPredictor  # noqa: E402
@@ -59,7 +62,7 @@ def engine_soak(hours: float) -> list[dict]:
     tf = forrestal()
     speed = knots_to_m_s(20)
     engine = StreamingPredictor(pitch_kernel(tf, speed, 0.0, tf.default_probe_x_m()),
-                                StreamingConfig(method="hybrid"))
+                                StreamingConfig(method="adaptive"))
     rows = []
     t0 = time.perf_counter()
     for hour in range(int(np.ceil(hours))):
@@ -157,11 +160,19 @@ def live_soak(hours: float, time_scale: float, monitor_s: float = 30.0) -> dict:
             "rss_mb": samples, "cpu_percent": cpu, "diagnostics": counters}
 
 
+ABOUT = """Long runs: resident memory, the engine's buffers, counters and lost predictions over
+time.  The engine part streams hours of linear-simulation trials of the carrier (SS6, 20 kn
+head seas, a new sea every hour, method adaptive, measured pitch fed) through one streaming
+engine; the live part runs the ROS graph (sea_simulator -> wave_sensor -> predictor,
+recorded) faster than real time and counts the recorded predictions against the grid steps,
+their latency in trial time, and the nodes' memory and CPU."""
+
+
 def main(argv=None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="2 h engine, 0.1 h live")
+    common.add_flags(ap, "2 h engine, 0.1 h live")
     ap.add_argument("--engine-hours", type=float, default=24.0)
     ap.add_argument("--live-hours", type=float, default=1.0)
     ap.add_argument("--time-scale", type=float, default=10.0)
@@ -169,33 +180,45 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.quick:
         a.engine_hours, a.live_hours = 2.0, 0.1
+    page = common.Report(a, __file__, "Soak", ABOUT, argv)
+    page.note(f"Length: {a.engine_hours:g} h of trial time through the engine, "
+              f"{a.live_hours:g} h through the live graph at {a.time_scale:g}x real time "
+              f"(the defaults are 24 h and 1 h).")
     report = {"engine": engine_soak(a.engine_hours) if a.engine_hours > 0 else []}
     if a.live_hours > 0:
         report["live"] = live_soak(a.live_hours, a.time_scale)
     if a.json:
         print(json.dumps(report))
-        return 0
-    print("engine soak (hybrid, SS6 20 kn, a new sea every hour):")
-    print("  hour  RSS MB  engine floats  grid steps  valid preds  long gaps  skill(6 s)")
-    for r in report["engine"]:
-        print(f"  {r['hour']:>4}  {r['rss_mb']:>6.1f}  {r['engine_floats']:>13}  "
-              f"{r['grid_steps']:>10}  {r['valid_predictions']:>11}  {r['long_gaps']:>9}  "
-              f"{r['skill_6s'] if r['skill_6s'] is None else round(r['skill_6s'], 3)}")
+    if report["engine"]:
+        page.heading("Engine")
+        page.text("Adaptive, SS6 20 kn, a new sea every hour.")
+        page.table(["hour", "RSS (MB)", "engine floats", "grid steps", "valid preds",
+                    "long gaps", "skill (6 s)"],
+                   [[r["hour"], f"{r['rss_mb']:.1f}", r["engine_floats"], r["grid_steps"],
+                     r["valid_predictions"], r["long_gaps"],
+                     "n/a" if r["skill_6s"] is None else f"{r['skill_6s']:.3f}"]
+                    for r in report["engine"]])
     if "live" in report:
         lv = report["live"]
-        print(f"live graph {lv['hours']:g} h at {lv['time_scale']:g}x: {lv['predictions']} "
-              f"predictions, {lv['lost']} lost of {lv['expected_after_first']} grid steps "
-              f"after the first; {lv['late']} late (> {lv['late_after_s']:g} s of trial time); "
-              f"latency data -> record p50/p99/max {lv['latency_trial_s']['p50']}/"
-              f"{lv['latency_trial_s']['p99']}/{lv['latency_trial_s']['max']} s of trial time")
-        for node, kv in lv["diagnostics"].items():
-            print(f"  {node} last /diagnostics: " + ", ".join(f"{k} {v}" for k, v in kv.items()))
-        print("  resident memory, MB:")
-        for s in lv["rss_mb"][:: max(1, len(lv["rss_mb"]) // 12)]:
-            print("    " + "  ".join(f"{k} {v}" for k, v in s.items()))
-        print("  CPU, % of one core over the last 30 s:")
-        for s in lv["cpu_percent"][:: max(1, len(lv["cpu_percent"]) // 12)]:
-            print("    " + "  ".join(f"{k} {v}" for k, v in s.items()))
+        lat = lv["latency_trial_s"]
+        page.heading("Live graph")
+        page.text(f"{lv['hours']:g} h at {lv['time_scale']:g}x: {lv['predictions']} "
+                  f"predictions, {lv['lost']} lost of {lv['expected_after_first']} grid steps "
+                  f"after the first; {lv['late']} late (> {lv['late_after_s']:g} s of trial "
+                  f"time); latency data -> record p50/p99/max {lat['p50']}/{lat['p99']}/"
+                  f"{lat['max']} s of trial time.")
+        page.table(["node", "last /diagnostics"],
+                   [[node, ", ".join(f"{k} {v}" for k, v in kv.items())]
+                    for node, kv in lv["diagnostics"].items()])
+        for title, series in (("Resident memory (MB)", lv["rss_mb"]),
+                              ("CPU (% of one core over the last 30 s)", lv["cpu_percent"])):
+            if not series:
+                continue
+            page.text(title + ":")
+            keys = list(dict.fromkeys(k for smp in series for k in smp))
+            page.table(keys, [[smp.get(k, "") for k in keys]
+                              for smp in series[:: max(1, len(series) // 12)]])
+    page.finish()
     return 0
 
 

@@ -132,9 +132,11 @@ def batch_predictions(t_wave, eta, kernel: Callable, config: StreamingConfig | N
 
 
 def score(stamps, traj, valid, horizons_s, t_pitch, pitch, config: StreamingConfig,
-          t_start: float, stds=None, score_from_s: float = 0.0) -> dict:
+          t_start: float, stds=None, score_from_s: float = 0.0,
+          instants_from_s: float = -math.inf) -> dict:
     """Per-horizon relative rms error, correlation, samples (and 1/2-sigma coverage); only
-    predictions for instants t + T >= ``t_start`` + ``score_from_s`` are scored."""
+    predictions for instants t + T >= ``t_start`` + ``score_from_s`` are scored, and only
+    those made at t >= ``instants_from_s`` (every horizon on the same prediction instants)."""
     idx = _horizon_index(config, horizons_s)
     t_pitch = np.asarray(t_pitch, float)
     pitch = np.asarray(pitch, float)
@@ -144,6 +146,7 @@ def score(stamps, traj, valid, horizons_s, t_pitch, pitch, config: StreamingConf
     for i in idx:
         T = i * config.grid_dt_s
         ok = (valid & (stamps >= t_start + config.effective_length_s + T - 1e-9)
+              & (stamps >= instants_from_s - 1e-9)
               & (stamps + T >= max(t_pitch[0], t_start + score_from_s - 1e-9))
               & (stamps + T <= t_pitch[-1]))
         ok &= np.isfinite(traj[:, i])
