@@ -18,9 +18,10 @@ on the same prediction instants, those in the second half (sigma_eps / sigma_the
 Heave beside pitch: the same engines' K_z predictions (same window and forecast
 state) against the simulated CG heave, with the heave bound and AR heave alike.
 
-Scores: ``evaluation.score`` on the instants of the second half.  Then each method's ratio to
-the bound at T = 3, 6, 9 s in every condition, and the targets on the default 20-minute trial (``evaluation.evaluate``, as ``ship-motion-predictor
-evaluate`` scores it): hybrid at 9 s <= kernel at 6 s; hybrid <= kernel + 0.02 at every T.
+Scores: ``evaluation.score`` on the instants of the second half. Then each method's ratio to the
+bound at T = 3, 6, 9 s in every condition, and the targets on the default 20-minute trial
+(``evaluation.evaluate``, as ``ship-motion-predictor evaluate`` scores it): hybrid at 9 s <= kernel
+at 6 s; hybrid <= kernel + 0.02 at every T.
 
     python benchmarks/accuracy_vs_horizon.py [--quick] [--docs] [--json] [--seed N]
 """
@@ -70,8 +71,8 @@ def run_condition(c, duration, seed):
     return res
 
 
-ABOUT = """Relative rms error sigma_eps / sigma_theta of the pitch (and heave) prediction against the
-horizon T = 0..12 s, on linear-simulation trials of the carrier (S175/carrier transfer
+ABOUT = """Relative rms error sigma_eps / sigma_theta of the pitch (and heave) prediction against
+the horizon T = 0..12 s, on linear-simulation trials of the carrier (S175/carrier transfer
 functions) around the default trial (SS6, 20 kn, head seas, long-crested, 5 cm probe noise),
 one factor at a time.  Every predictor is scored (``evaluation.score``) on the same prediction
 instants, those in the second half of each trial: the streaming engine's methods, a

@@ -4,7 +4,8 @@
 The whole chain offline, as the nodes run it: the simulated bow sensors (range + mount IMU at
 10 Hz, 5 cm range noise) -> heave compensation with the lever arm and cold start
 (``sensor/cold_start.py``) -> the engine with ``min_history_s`` (``engine/warm_start.py``;
-default the node's 18 s; method adaptive, the default) and K_z as the node has it (the warm start's std uses it), fed the
+default the node's 18 s; method adaptive, the default) and K_z as the node has it (the warm
+start's std uses it), fed the
 measured pitch -> predictions scored against the true pitch, per minute since the
 start: relative rms error at 0/3/6/9 s and the share of errors inside 1 and 2 sigma.
 

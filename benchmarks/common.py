@@ -167,6 +167,7 @@ def ar_pitch_forecast(pitch, dt: float, horizons_s, order: int = 32, decimation:
 def add_flags(ap: argparse.ArgumentParser, quick_help: str) -> argparse.ArgumentParser:
     """The flags every benchmark has: ``--quick``, ``--docs`` and ``--docs-dir``."""
     ap.add_argument("--quick", action="store_true", help=quick_help)
+    ap.set_defaults(quick_help=quick_help)
     ap.add_argument("--docs", action="store_true",
                     help=f"also write the figures as {DOCS_DIR}/<script>.md (MyST)")
     ap.add_argument("--docs-dir", default=None, metavar="DIR",

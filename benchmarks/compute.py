@@ -3,7 +3,8 @@
 
 * Streaming step: wall time of one ``StreamingPredictor.push`` per 10 Hz sample (one grid step:
   ring buffer, hygiene, 121 x 360 mat-vec for the 36 s kernel over T = 0..12 s, and for
-  ``hybrid`` the Kalman update of the AR(44) wave model on its 0.4 s step, its forecast term and the periodic
+  ``hybrid`` the Kalman update of the AR(44) wave model on its 0.4 s step, its forecast term
+  and the periodic
   refits), after a warm-up; median and p99 (us) and the share of steps above 200 us.  Also
   with the measured pitch fed (``push_pitch`` per sample, online residuals), as in the node.
   These steps include the periodic heavy work (AR refit, statistics, spike reference,

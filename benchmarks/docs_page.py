@@ -72,6 +72,7 @@ class Report:
     def __init__(self, args, script_file: str, title: str, about: str, argv=None):
         self.docs = bool(getattr(args, "docs", False))
         self.quick = bool(getattr(args, "quick", False))
+        self.quick_help = getattr(args, "quick_help", "shorter trials")
         self.docs_dir = getattr(args, "docs_dir", None) or os.path.join(REPO, DOCS_DIR)
         self.stem = os.path.splitext(os.path.basename(script_file))[0]
         self.title, self.about = title, " ".join(about.split())
@@ -105,8 +106,8 @@ class Report:
         head = [f"# {self.title}", "", self.about, "",
                 "Regenerate this page with:", "", "```sh", self.command, "```", ""]
         if self.quick:
-            head += ["This page is from a quick run (`--quick`): shorter trials and fewer "
-                     "conditions than the full benchmark.", ""]
+            head += [f"This page is from a quick run (`--quick`: {self.quick_help}), not the "
+                     f"full benchmark.", ""]
         head += [f"- Date: {now:%Y-%m-%d %H:%M} UTC",
                  f"- Machine: {machine()}",
                  f"- Load average (1 min) at the start and the end: "

@@ -28,8 +28,8 @@ at k = 2.  ``--max-horizon`` (the predictor's ``max_horizon_s``, default 12 s) a
 ``--trust-threshold`` (its ``trust_threshold``, default 0.5) show what a longer forecast and
 a trust horizon limited by the std's calibration instead of a skill threshold give.
 
-    python benchmarks/landing_windows.py [--quick] [--docs] [--json] [--seed N] [--method M] [--k LIST]
-        [--rules trusted,trusted_start] [--max-horizon S] [--trust-threshold X]
+    python benchmarks/landing_windows.py [--quick] [--docs] [--json] [--seed N] [--method M]
+        [--k LIST] [--rules trusted,trusted_start] [--max-horizon S] [--trust-threshold X]
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ The installed ``player`` plays the bag's /wave_height and /ship/imu from its fir
 rate factor R; the installed ``predictor`` (use_sim_time, the bag's trial conditions, hybrid,
 6 s, ``--input-queue-depth`` = its /wave_height history depth, default the shipped 50) turns
 it into /predicted_pitch (method hybrid, whose predictions do not depend on when the pitch
-arrives, so that each can be compared exactly with the offline engine's), which this process subscribes (reliable, depth 10000).
+arrives, so that each can be compared exactly with the offline engine's), which this process
+subscribes (reliable, depth 10000).
 
 A run *loses nothing* when the predictor received every /wave_height message the player sent
 (its diagnostics ``received`` counter) and this process received one prediction per valid grid
@@ -225,7 +226,7 @@ Wall-clock figures on a shared machine, under the load shown above."""
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    common.add_flags(ap, "rates 50 and 20, one run each")
+    common.add_flags(ap, "rates 20, 10 and 5, one run each")
     ap.add_argument("--bag", type=Path, default=Path("bags") / "carrier_ss6_20kn_head.mcap",
                     help="the trial bag (default bags/carrier_ss6_20kn_head.mcap)")
     ap.add_argument("--rates", default="200,100,70,50,20,10,5,2,1")
@@ -234,7 +235,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.quick:
-        args.rates, args.repeat = "50,20", 1
+        args.rates, args.repeat = "20,10,5", 1
     if not args.bag.is_absolute() and not args.bag.exists():
         args.bag = REPO / args.bag
     page = common.Report(args, __file__, "Replay", ABOUT, argv)
