@@ -83,7 +83,8 @@ RATIO_METHODS = ENGINES + ("AR pitch",)
 
 
 def main(argv=None) -> int:
-    args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    args = common.parser(__doc__.split("\n")[1],
+                         "10-min trials, the first 3 conditions").parse_args(argv)
     page = common.Report(args, __file__, "Accuracy against horizon", ABOUT, argv)
     duration = 600.0 if args.quick else 2400.0
     conditions = common.CONDITIONS[:3] if args.quick else common.CONDITIONS

@@ -44,7 +44,8 @@ time order, as the predictor node is, which adds the measured model-error term."
 
 
 def main(argv=None) -> int:
-    args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    args = common.parser(__doc__.split("\n")[1],
+                         "10-min trials, 2 conditions").parse_args(argv)
     page = common.Report(args, __file__, "Calibration of the standard deviation", ABOUT, argv)
     duration = 600.0 if args.quick else 1200.0
     conditions = ([common.CONDITIONS[0], common.CONDITIONS[4]] if args.quick

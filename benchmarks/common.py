@@ -175,9 +175,11 @@ def add_flags(ap: argparse.ArgumentParser, quick_help: str) -> argparse.Argument
     return ap
 
 
-def parser(description: str) -> argparse.ArgumentParser:
+def parser(description: str, quick_help: str) -> argparse.ArgumentParser:
+    """The flags of :func:`add_flags` (``quick_help``: what ``--quick`` shortens), ``--json``
+    and ``--seed``."""
     ap = argparse.ArgumentParser(description=description)
-    add_flags(ap, "short run (shorter trials, fewer conditions)")
+    add_flags(ap, quick_help)
     ap.add_argument("--json", action="store_true", help="also print one JSON object at the end")
     ap.add_argument("--seed", type=int, default=1, help="trial seed (default 1)")
     return ap

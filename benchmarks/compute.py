@@ -103,7 +103,8 @@ METHODS = ("adaptive", "kernel", "hybrid")
 
 
 def main(argv=None) -> int:
-    args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    args = common.parser(__doc__.split("\n")[1],
+                         "a 5-min trial instead of 20").parse_args(argv)
     page = common.Report(args, __file__, "Compute cost", ABOUT, argv)
     dur = 300.0 if args.quick else 1200.0
     trial, setup = common.simulate_condition(common.CONDITIONS[0], dur, args.seed)

@@ -208,7 +208,7 @@ the default limits."""
 
 
 def main(argv=None) -> int:
-    ap = common.parser(__doc__.split("\n")[1])
+    ap = common.parser(__doc__.split("\n")[1], "10-min simulated trials, one seed")
     ap.add_argument("--method", default="adaptive", choices=METHODS)
     ap.add_argument("--k", default="1,1.5,2,2.5", help="margins k of the trade-off curve, "
                     "comma-separated (k = 2 always; the per-trial table shows k = 2)")

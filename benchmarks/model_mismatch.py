@@ -297,7 +297,7 @@ on the scored half itself."""
 
 
 def main(argv=None) -> int:
-    ap = common.parser(__doc__.split("\n")[0])
+    ap = common.parser(__doc__.split("\n")[0], "SS6 only, cases a, b, e, 16-min trials")
     ap.add_argument("--plot", metavar="FILE.png", help="error against minutes, T = 6 s")
     ap.add_argument("--cases", default=None, help="subset of abcde")
     args = ap.parse_args(argv)

@@ -41,7 +41,8 @@ heave figures), and the time each step of one trial takes."""
 
 
 def main(argv=None) -> int:
-    args = common.parser(__doc__.split("\n")[1]).parse_args(argv)
+    args = common.parser(__doc__.split("\n")[1],
+                         "5-min trials instead of 20").parse_args(argv)
     page = common.Report(args, __file__, "Kaplan's kernel against the paper", ABOUT, argv)
     duration = 300.0 if args.quick else 1200.0
     rows, heave_rows, results, timing = [], [], [], None

@@ -123,7 +123,7 @@ persistence; and the engine's input-hygiene counters on the whole record."""
 
 
 def main(argv=None) -> int:
-    ap = common.parser(__doc__.split("\n")[1])
+    ap = common.parser(__doc__.split("\n")[1], "the first 4 h of the record")
     ap.add_argument("--csv", default=DEFAULT_CSV, help="Spotter *_FLT.csv")
     args = ap.parse_args(argv)
     page = common.Report(args, __file__, "Wave forecast on a real record", ABOUT, argv)
