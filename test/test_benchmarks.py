@@ -48,14 +48,16 @@ def test_every_page_names_its_command():
     for page in pages:
         text = page.read_text(encoding="utf-8")
         assert page.stem in SCRIPTS, f"{page.name}: no benchmarks/{page.stem}.py"
-        assert re.search(rf"^python benchmarks/{page.stem}\.py( .*)? --docs\b", text, re.M), \
+        command = rf"^python benchmarks/{page.stem}\.py( .*)? --docs\b"
+        assert re.search(command, text, re.MULTILINE), \
             f"{page.name} does not name the command that regenerates it"
-        quick = re.search(rf"^python benchmarks/{page.stem}\.py .*--quick", text, re.M)
+        quick = re.search(rf"^python benchmarks/{page.stem}\.py .*--quick", text, re.MULTILINE)
         assert bool(quick) == ("quick run" in text), page.name
     index = (DOCS / "index.md").read_text(encoding="utf-8")
     assert "{toctree}" in index and ":glob:" in index and "make bench-docs" in index
 
 
+@pytest.mark.slow
 def test_quick_run_writes_its_page(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     rc = run_all.main(["--only", "cold_start", "--quick", "--docs", "--docs-dir",
@@ -70,7 +72,13 @@ def test_quick_run_writes_its_page(tmp_path, monkeypatch, capsys):
     assert "Python " in page and " cores" in page
     node = os.uname().nodename
     assert str(tmp_path) not in page and (len(node) < 4 or node not in page)
-    tables = re.findall(r"^\| minute \| T = 0 s \| T = 3 s \| T = 6 s \| T = 9 s \|$", page, re.M)
+    head = r"^\| minute \| T = 0 s \| T = 3 s \| T = 6 s \| T = 9 s \|$"
+    tables = re.findall(head, page, re.MULTILINE)
     assert len(tables) == 2  # SS5 and SS6
-    rows = re.findall(r"^\| 4-5 \| ([\d.]+) / ", page, re.M)
+    rows = re.findall(r"^\| 4-5 \| ([\d.]+) / ", page, re.MULTILINE)
     assert len(rows) == 2 and all(0.0 < float(r) < 0.5 for r in rows)  # minute 4-5 at T = 0
+
+
+def test_run_all_refuses_an_unknown_benchmark(capsys):
+    assert run_all.main(["--only", "no_such_benchmark"]) == 2
+    assert "no such benchmark: no_such_benchmark" in capsys.readouterr().err
