@@ -38,16 +38,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import evaluate  # noqa: E402
-from ship_motion_predictor.engine.background import ThreadedRunner, run_background_job  # noqa: E402
+from ship_motion_predictor.engine.background import ThreadedRunner  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
 
 JOB_S: list = []
 
 
-def _timed_job(job):
+def _timed_job(fn, *args):
     t0 = time.perf_counter()
-    out = run_background_job(job)
+    out = fn(*args)
     JOB_S.append(time.perf_counter() - t0)
     return out
 
@@ -58,7 +58,7 @@ class _TimedThreadedRunner(ThreadedRunner):
     last = None
 
     def submit(self, fn, *args):
-        self.last = super().submit(_timed_job, *args)
+        self.last = super().submit(_timed_job, fn, *args)
         return self.last
 
 
