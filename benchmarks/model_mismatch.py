@@ -305,6 +305,7 @@ def main(argv=None) -> int:
     duration = 960.0 if args.quick else 2400.0
     cases = args.cases or ("abe" if args.quick else "abcde")
     seas = (6,) if args.quick else (5, 6)
+    out.note(f"Cases {', '.join(cases)}; SS{' and SS'.join(str(s) for s in seas)}.")
     out.text(f"{duration / 60:g}-min trials, seed {args.seed}, learn on the first half, "
              f"relative rms error against the true pitch on the second half.  The CPU figures "
              f"per grid step are thread CPU time on a shared machine (see the load above).")

@@ -124,7 +124,7 @@ def live_soak(hours: float, time_scale: float, monitor_s: float = 30.0) -> dict:
         alive = {n: p for n, p in pids.items() if os.path.exists(f"/proc/{p}")}
         samples.append({"wall_s": round(now - start, 1),
                         **{n: round(rss_mb(p), 1) for n, p in alive.items()},
-                        "loadavg_1min": os.getloadavg()[0]})
+                        "loadavg_1min": round(os.getloadavg()[0], 2)})
         used = {n: cpu_s(p) for n, p in alive.items()}
         if last:
             span = now - last["t"]
