@@ -4,6 +4,7 @@
 #   make test-fast -- the tests that start no process, need no DDS or root and take < 20 s
 #   make lint   -- ruff
 #   make docs   -- the documentation site (docs/_build/html/index.html)
+#   make bench  -- every benchmark (QUICK=1 or bench-quick: short runs; bench-docs: docs/validation)
 #   make display -- a recorded trial (BAG, RATE, PORT) through the predictor into the LSO display
 PYTHON ?= $(shell for p in python3 python3.12 python3.11 python3.13 python3.10; do \
 	$$p -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 13)' >/dev/null 2>&1 \
@@ -18,7 +19,7 @@ PORT   ?= 8765
 
 FAST   := not ros and not process and not root and not slow
 
-.PHONY: venv install demo test test-fast test-profile lint bench docs display clean
+.PHONY: venv install demo test test-fast test-profile lint bench bench-quick bench-docs docs display clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "need Python 3.10-3.13 (python3 on PATH)"; exit 1; }
@@ -54,8 +55,16 @@ test-profile: install
 lint: venv
 	$(BIN)/ruff check .
 
+# every benchmarks/*.py script; QUICK=1: their short runs
 bench: install
-	$(BIN)/python benchmarks/run_all.py
+	$(BIN)/python benchmarks/run_all.py $(if $(QUICK),--quick)
+
+bench-quick: install
+	$(BIN)/python benchmarks/run_all.py --quick
+
+# the same, also writing each script's page of docs/validation/
+bench-docs: install
+	$(BIN)/python benchmarks/run_all.py --docs $(if $(QUICK),--quick)
 
 # Sphinx + MyST; warnings (broken links, anchors, references) are errors
 $(VENV)/.docs-deps: $(BIN)/python
