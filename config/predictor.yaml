@@ -7,8 +7,8 @@ predictor:
     horizon_s: 6.0
     # T_max, end of predicted_pitch_trajectory [s], range [0, 60]
     max_horizon_s: 12.0
-    # kernel = Kaplan's truncated kernel (Eq. 39); hybrid = kernel + Kalman wave forecast; adaptive = hybrid corrected online from /ship/imu, one of: kernel, hybrid, adaptive
-    method: "hybrid"
+    # kernel = Kaplan's truncated kernel (Eq. 39); hybrid = kernel + Kalman wave forecast; adaptive = hybrid corrected online from /ship/imu (the hybrid until a correction beats it, and without /ship/imu), one of: kernel, hybrid, adaptive
+    method: "adaptive"
     # effective kernel length tau_e (Eq. 37) [s], range [1, 600]
     kernel_length_s: 36.0
     # predictions start with this much probe history, before kernel_length_s is buffered (the rest of the kernel counts in the std); 0 = only with kernel_length_s buffered [s], range [0, 600]

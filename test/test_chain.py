@@ -33,7 +33,7 @@ from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # n
 from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
 from ship_motion_predictor.sim.simulator import (DEFAULT_START_STAMP_NS, TrialConfig,  # noqa: E402
                                              simulate)
-from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
+from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig  # noqa: E402
 from ship_motion_predictor.physics.transfer_function import forrestal  # noqa: E402
 
 from test_predictor_node import pitch_of, stamp_of, wait_until  # noqa: E402
@@ -52,6 +52,12 @@ def _kernel():
 def _heave_kernel():  # the node has K_z too (the warm start's std uses it)
     tf = forrestal()
     return heave_kernel(tf, TrialConfig().speed_m_s, 0.0, tf.default_probe_x_m())
+
+
+def _node_config(**kw):
+    """The predictor node's engine settings (its default method) at horizon H."""
+    return StreamingConfig(method=DEFAULT_METHOD, horizon_s=H,
+                           min_history_s=DEFAULT_MIN_HISTORY_S, **kw)
 
 
 def _run_chain(start_node, probe, duration_s, with_driver, time_scale):
@@ -93,8 +99,7 @@ def _check_same_numbers(waves, poses, imus):
     t, eta = np.array([w[1] for w in waves]).T
     t = np.array([snap_to_grid(x, 0.1) for x in t])  # as the node does
     tp, yp = np.array([w[1] for w in imus]).T
-    stamps, traj, stds, valid, _ = stream_predictions(t, eta, _kernel(),
-                                                      StreamingConfig(horizon_s=H, min_history_s=DEFAULT_MIN_HISTORY_S), tp, yp,
+    stamps, traj, stds, valid, _ = stream_predictions(t, eta, _kernel(), _node_config(), tp, yp,
                                                       _heave_kernel())
     h = int(round(H / 0.1))
     expected = {round(s + H, 4): (traj[i, h], stds[i, h]) for i, s in enumerate(stamps)
@@ -121,8 +126,9 @@ def test_simulator_wave_sensor_predictor_chain(start_node, probe):
     # against the trial's own (ideal) probe record through the same engine: the difference is
     # the heave compensation error, small against the pitch
     trial = simulate(TrialConfig(duration_s=duration))
-    ideal = stream_predictions(T0 + trial.t_s, trial["eta_probe"], _kernel(),
-                               StreamingConfig(horizon_s=H, min_history_s=DEFAULT_MIN_HISTORY_S))
+    tp, yp = np.array([m[1] for m in imus]).T  # the measured pitch the node had
+    ideal = stream_predictions(T0 + trial.t_s, trial["eta_probe"], _kernel(), _node_config(),
+                               tp, yp)
     ref = dict(zip(np.round(ideal[0] + H, 4), ideal[1][:, 60]))
     common = [k for k in s if k in ref and not math.isnan(ref[k])]
     assert len(common) > 0.9 * len(s)
@@ -152,7 +158,8 @@ def test_simulator_predictor_chain_matches_offline_evaluation(start_node, probe)
     assert np.array([w[1][1] for w in waves]) == pytest.approx(trial["eta_probe"], abs=1e-12)
     # online skill (measured pitch from /ship/imu) = offline relative rms error, same window
     res = evaluate(T0 + trial.t_s, trial["eta_probe"], T0 + trial.t_s, trial["pitch"],
-                   _kernel(), StreamingConfig(horizon_s=H), horizons_s=[H])
+                   _kernel(), StreamingConfig(method=DEFAULT_METHOD, horizon_s=H),
+                   horizons_s=[H])
     online = float(diags[-1][3]["skill_relative_rms_error"])
     print(f"online skill {online:.4f}, offline relative rms error "
           f"{res['relative_rms_error'][0]:.4f} at T = {H} s")

@@ -7,6 +7,10 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
+
+from ship_motion_predictor.engine.config import DEFAULT_METHOD
+from ship_motion_predictor.nodes.predictor_params import PARAMS
 
 from conftest import DATA
 
@@ -29,7 +33,8 @@ def short_trial(tmp_path_factory):
 
 
 def test_simulate_then_evaluate_json(short_trial):
-    out = run("evaluate", short_trial, "--json", "--horizons", "0,2,6").stdout
+    out = run("evaluate", short_trial, "--method", "kernel", "--json", "--horizons",
+              "0,2,6").stdout
     res = json.loads(out)
     assert {"method", "horizons_s", "relative_rms_error", "correlation", "samples"} <= set(res)
     assert res["method"] == "kernel"
@@ -59,6 +64,13 @@ def test_evaluate_adaptive_scored_after_learning(short_trial):
     late = json.loads(run("evaluate", short_trial, "--method", "adaptive", "--json",
                           "--horizons", "0,6", "--score-from-s", 100).stdout)
     assert full["method"] == late["method"] == "adaptive"
+    # without --method: the predictor node's default, the one method every command defaults to
+    default = json.loads(run("evaluate", short_trial, "--json", "--horizons", "0,6").stdout)
+    node = next(p.default for p in PARAMS if p.name == "method")
+    shipped = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "predictor.yaml")
+                             .read_text())["predictor"]["ros__parameters"]["method"]
+    assert default["method"] == node == shipped == DEFAULT_METHOD == "adaptive"
+    assert default["relative_rms_error"] == full["relative_rms_error"]
     assert full["scored_window"]["from_s"] == 0.0 and late["scored_window"]["from_s"] == 100.0
     assert late["scored_window"]["first_scored_instant_s"] == pytest.approx(
         late["scored_window"]["record_start_s"] + 100.0)

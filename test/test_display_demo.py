@@ -11,6 +11,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("aiohttp")
 
 from ship_motion_predictor.app.display_demo import run_display  # noqa: E402
+from ship_motion_predictor.engine.config import DEFAULT_METHOD  # noqa: E402
 
 BAG = Path(__file__).resolve().parents[1] / "bags" / "carrier_ss6_20kn_head.mcap"
 
@@ -35,5 +36,7 @@ def test_bag_through_predictor_into_the_display(ros_env, tmp_path):
     assert states & {"green", "amber"}, [f["window"]["reason"] for f in live[-5:]]
     assert "z - x theta" in live[-1]["ramp_source"]  # the true heave is played and drawn
     assert max(f["window"]["trust_horizon_s"] for f in live) >= 5.0
+    # the predictor runs the default method of every command
+    assert f", {DEFAULT_METHOD}, T 6 s" in (tmp_path / "predictor.log").read_text()
     for name in ("player", "predictor", "lso_display"):
         assert "Traceback" not in (tmp_path / f"{name}.log").read_text(), name

@@ -1,6 +1,6 @@
-"""engine: method 'adaptive' -- the streaming engine's hybrid corrected online (issue 9).
+"""engine: method 'adaptive' -- the streaming engine's hybrid corrected online.
 
-A sea trial of a ship whose pitch RAO is the model's x 0.85 e^{0.25 i} (the issue's case),
+A sea trial of a ship whose pitch RAO is the model's x 0.85 e^{0.25 i},
 SS6, 20 kn head seas, 5 cm probe noise, the realistic ship IMU (0.02 deg noise + slow bias);
 the engine sees the probe record and the measured pitch in stamp order, as in replay.
 """
@@ -35,7 +35,8 @@ def make_trial(duration_s, seed=1):
 
 
 def run(trial, kernel, method, pitch=None, runner=None):
-    """(engine, trajectories (n, n_h), stds (n, n_h)); row i = the prediction stamped t_s[i]."""
+    """(engine, trajectories (n, n_h), stds (n, n_h)); row i = the prediction stamped t_s[i].
+    ``pitch``: the measured pitch fed (default the trial's IMU; False: none, no IMU)."""
     eng = StreamingPredictor(kernel, StreamingConfig(method=method), runner)
     t = trial.t_s
     traj = np.full((t.size, eng.n_h), np.nan)
@@ -50,7 +51,9 @@ def run(trial, kernel, method, pitch=None, runner=None):
             runner.release()
 
     pitch = trial["imu_pitch"] if pitch is None else pitch
-    replay(eng, RawHistory(t, trial["eta_probe"], t, pitch), keep, trailing_pitch=False)
+    t_pitch = t if pitch is not False else np.zeros(0)
+    pitch = pitch if pitch is not False else np.zeros(0)
+    replay(eng, RawHistory(t, trial["eta_probe"], t_pitch, pitch), keep, trailing_pitch=False)
     return eng, traj, std
 
 
@@ -143,6 +146,21 @@ def test_honest_in_time(short_trial):
     assert np.array_equal(a[:cut + 1], b[:cut + 1], equal_nan=True)
     assert np.array_equal(sa[:cut + 1], sb[:cut + 1], equal_nan=True)
     assert not np.allclose(a[cut + 2:], b[cut + 2:], equal_nan=True)  # pitch is used
+
+
+def test_without_measured_pitch_it_is_the_hybrid(short_trial):
+    """No /ship/imu (a bag or a live graph without it): no error, nothing learnt, and every
+    prediction and std is the hybrid's, bit for bit, over the whole record."""
+    trial, kernel = short_trial
+    eng, a, sa = run(trial, kernel, "adaptive", pitch=False)
+    _, h, sh = run(trial, kernel, "hybrid", pitch=False)
+    assert np.isfinite(a[-1]).all()
+    assert np.array_equal(a, h, equal_nan=True) and np.array_equal(sa, sh, equal_nan=True)
+    st = eng.status()["adaptive"]
+    assert st["state"] == "prior" and st["active_horizons"] == 0
+    assert st["counters"]["pitch_received"] == 0  # "prior": no update ever made
+    _, b, _ = run(trial, kernel, "adaptive")  # with the IMU the same trial is corrected
+    assert not np.allclose(a[2500:], b[2500:], equal_nan=True)
 
 
 def test_threaded_runner_gives_the_same_numbers(short_trial):

@@ -192,7 +192,7 @@ def offline_predictions(waves, pitch):
     """The offline engine on the samples the display received: {t + T: (pitch, std)}."""
     from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
     from ship_motion_predictor.app.evaluation import stream_predictions
-    from ship_motion_predictor.engine.config import StreamingConfig
+    from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig
     from ship_motion_predictor.engine.input_gate import snap_to_grid
     from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel
     from ship_motion_predictor.physics.transfer_function import forrestal
@@ -202,7 +202,8 @@ def offline_predictions(waves, pitch):
     kernel = pitch_kernel(tf, TrialConfig().speed_m_s, 0.0, tf.default_probe_x_m())
     t = np.array([snap_to_grid(x, DT) for x in waves[:, 0]])  # as the node does
     stamps, traj, stds, valid, engine = stream_predictions(
-        t, waves[:, 1], kernel, StreamingConfig(horizon_s=H, min_history_s=DEFAULT_MIN_HISTORY_S),
+        t, waves[:, 1], kernel, StreamingConfig(method=DEFAULT_METHOD, horizon_s=H,
+                                                  min_history_s=DEFAULT_MIN_HISTORY_S),
         pitch[:, 0], pitch[:, 1],
         heave_kernel(tf, TrialConfig().speed_m_s, 0.0, tf.default_probe_x_m()))
     h = int(round(H / DT))

@@ -31,7 +31,7 @@ from ship_motion_predictor.app.evaluation import stream_predictions  # noqa: E40
 from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
 from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
 from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig  # noqa: E402
-from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
+from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig  # noqa: E402
 from ship_motion_predictor.physics.transfer_function import (  # noqa: E402
     closed_form_ship, forrestal)
 from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
@@ -135,7 +135,7 @@ def pitch_of(msg):
     return math.asin(2.0 * (q.w * q.y - q.z * q.x))
 
 
-def offline(samples, method="hybrid", horizon_s=6.0, pitch=None, engine=False, tf=None):
+def offline(samples, method=DEFAULT_METHOD, horizon_s=6.0, pitch=None, engine=False, tf=None):
     """The engine run offline on (stamp, eta) samples with the node's default settings
     (and the measured (stamp, pitch) samples, fed in stamp order, if given)."""
     tf = tf or forrestal()

@@ -10,7 +10,7 @@ import argparse
 import math
 
 from ..deck.landing_window import TRUSTED, WINDOW_RULES
-from ..engine.config import METHODS
+from ..engine.config import DEFAULT_METHOD, METHODS
 
 DESCRIPTION = "ship-motion-predictor: the offline commands"
 DEFAULT_HORIZONS = "0,2,4,6,8"
@@ -115,7 +115,8 @@ def parser() -> argparse.ArgumentParser:
         if name == "evaluate":
             _add_ship(p)
             _add_conditions(p, defaults=False)
-            p.add_argument("--method", choices=METHODS, default="kernel")
+            p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                           help="kernel, hybrid or adaptive (default %(default)s)")
             p.add_argument("--horizons", type=_floats, default=_floats(DEFAULT_HORIZONS),
                            help="comma-separated horizons, s")
             p.add_argument("--plot", metavar="FILE.png")

@@ -19,14 +19,14 @@ def evaluate_and_report(bag: Path, out_dir: Path, trial: dict, live: bool) -> di
     """Evaluate ``bag`` with each method, print the table, write the plot; return results."""
     from .evaluation import evaluate_bag, score_recorded_predictions
     from .plotting import plot_evaluation
-    from ..engine.config import StreamingConfig
+    from ..engine.config import DEFAULT_METHOD, METHODS, StreamingConfig
     from ..engine.setup import EngineSetup
 
     results = {m: evaluate_bag(bag, EngineSetup(speed_m_s=trial["speed_m_s"],
                                                 heading_rad=trial["heading_rad"],
                                                 config=StreamingConfig(method=m)),
                                horizons_s=HORIZONS_S)
-               for m in ("kernel", "hybrid", "adaptive")}
+               for m in METHODS}
     print(f"\nrelative rms error sigma_eps/sigma_theta on {bag}")
     print("  horizon (s) " + "".join(f"{h:>7g}" for h in HORIZONS_S))
     for m, r in results.items():
@@ -35,12 +35,12 @@ def evaluate_and_report(bag: Path, out_dir: Path, trial: dict, live: bool) -> di
     if live:
         r = score_recorded_predictions(bag)
         results["live"] = r
-        print(f"  live predictor (/predicted_pitch as recorded, hybrid, 6 s): relative rms "
-              f"error {r['relative_rms_error']:.3f} over {r['samples']} predictions, "
+        print(f"  live predictor (/predicted_pitch as recorded, {DEFAULT_METHOD}, 6 s): "
+              f"relative rms error {r['relative_rms_error']:.3f} over {r['samples']} predictions, "
               f"{100 * r['coverage_1sigma']:.0f} % inside 1 sigma, "
               f"{100 * r['coverage_2sigma']:.0f} % inside 2 sigma")
     plot = out_dir / "demo_prediction.png"
-    plot_evaluation(results["hybrid"], plot)
+    plot_evaluation(results[DEFAULT_METHOD], plot)
     print(f"plot: {plot.resolve()}")
     return results
 

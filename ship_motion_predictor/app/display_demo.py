@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ..bags import rosbag2
 from ..bags import trial_bags as bag_io
+from ..engine.config import DEFAULT_METHOD
 from .graph_demo import _params, _ros_env, start_node, stop_processes
 
 DEFAULT_BAG = Path(__file__).resolve().parents[2] / "bags" / "carrier_ss6_20kn_head.mcap"
@@ -74,7 +75,7 @@ def run_display(bag=DEFAULT_BAG, port: int = 8765, rate: float = 1.0, loop: bool
         start("lso_display", *_params(port=port, heave_topic=heave))
         url = _wait_for_url(logs / "lso_display.log", procs["lso_display"])
         log(f"LSO display: {url}  (bag {bag.name} at {rate:g}x; node logs in {logs})")
-        start("predictor", *_params(use_sim_time=True, method="hybrid", **conditions))
+        start("predictor", *_params(use_sim_time=True, method=DEFAULT_METHOD, **conditions))
         start("player", *_params(bag_file=str(bag), rate=rate, loop=loop,
                                  start_offset_s=round(offset, 3), wait_for_subscribers=1,
                                  wait_timeout_s=30.0),

@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..engine.config import DEFAULT_METHOD
+
 TIME_SCALE = 10.0
 
 
@@ -106,7 +108,7 @@ def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
               *(_params(exclude_regex=exclude_regex) if exclude_regex else []))
         start("wave_sensor", *sim_time)
         start("predictor", "--params-file", str(share / "config" / "predictor.yaml"), *sim_time,
-              *_params(method="hybrid", speed_m_s=trial["speed_m_s"], heading_deg=heading_deg))
+              *_params(method=DEFAULT_METHOD, speed_m_s=trial["speed_m_s"], heading_deg=heading_deg))
         time.sleep(3.0)  # discovery before the first sample
         t0 = time.monotonic()
         start("sea_simulator", *_params(

@@ -11,6 +11,10 @@ from .adaptive import AdaptiveConfig
 from .wave_forecast import WaveForecastConfig
 
 METHODS = ("kernel", "hybrid", "adaptive")
+#: the method of every command and node unless told otherwise (``evaluate``, the predictor
+#: node, the demos): the hybrid corrected online from the measured pitch, which is the hybrid
+#: itself until a horizon's correction beats it and with no measured pitch at all
+DEFAULT_METHOD = "adaptive"
 FORECAST_METHODS = ("hybrid", "adaptive")  #: the methods that apply the Kalman wave forecast
 VALID = "valid"
 REFILLING = "refilling"
@@ -33,6 +37,8 @@ class StreamingConfig:
     effective_length_s: float = DEFAULT_EFFECTIVE_LENGTH_S  #: tau_e, taps over past data
     horizon_s: float = 6.0  #: T of ``Prediction.pitch_rad`` (rounded to the grid)
     max_horizon_s: float = 12.0  #: T_max of the trajectory
+    #: the engine's own default (library use: a bare kernel callable, no measured pitch);
+    #: adaptive needs a kernel from a transfer function, so the commands pass DEFAULT_METHOD
     method: str = "hybrid"
     eta_limit_m: float = 15.0  #: |eta| above this is rejected
     rate_limit_m_s: float = 10.0  #: |d eta/dt| above this (against the last good sample)

@@ -14,7 +14,7 @@ from dataclasses import replace
 from ..deck.deck_points import RAMP, TOUCHDOWN, DeckPoint
 from ..deck.landing_window import (DEFAULT_LIMITS, DEFAULT_TRUST_THRESHOLD, WINDOW_RULES,
                                    WindowSettings, symmetric)
-from ..engine.config import METHODS, StreamingConfig
+from ..engine.config import DEFAULT_METHOD, METHODS, StreamingConfig
 from ..engine.setup import EngineSetup
 from ..physics.encounter_frequency import check_heading
 from ..physics.kernel import DEFAULT_EFFECTIVE_LENGTH_S
@@ -27,16 +27,16 @@ _LIMITS = {lim.name: lim.upper for lim in DEFAULT_LIMITS}
 _WINDOW = WindowSettings()
 STAMP_SNAP_STEPS = 1e-4  #: input stamps this close to a grid instant are put on it (grid steps)
 _DEFAULTS = StreamingConfig()
-DEFAULT_MIN_HISTORY_S = 18.0  #: the node starts predicting this soon (cold start, issue 11)
+DEFAULT_MIN_HISTORY_S = 18.0  #: the node starts predicting this soon (cold start)
 
 PARAMS = [
     Param("horizon_s", _DEFAULTS.horizon_s, "prediction horizon T of predicted_pitch "
           "(rounded to the grid; <= max_horizon_s)", "s", (0.0, 60.0)),
     Param("max_horizon_s", _DEFAULTS.max_horizon_s, "T_max, end of predicted_pitch_trajectory",
           "s", (0.0, 60.0)),
-    Param("method", _DEFAULTS.method, "kernel = Kaplan's truncated kernel (Eq. 39); hybrid = "
-          "kernel + Kalman wave forecast; adaptive = hybrid corrected online from /ship/imu",
-          choices=METHODS),
+    Param("method", DEFAULT_METHOD, "kernel = Kaplan's truncated kernel (Eq. 39); hybrid = "
+          "kernel + Kalman wave forecast; adaptive = hybrid corrected online from /ship/imu "
+          "(the hybrid until a correction beats it, and without /ship/imu)", choices=METHODS),
     Param("kernel_length_s", DEFAULT_EFFECTIVE_LENGTH_S, "effective kernel length tau_e "
           "(Eq. 37)", "s", (1.0, 600.0)),
     Param("min_history_s", DEFAULT_MIN_HISTORY_S, "predictions start with this much probe "
@@ -77,7 +77,7 @@ PARAMS = [
           read_only=True),
     Param("diagnostics_period_s", 1.0, "period of /diagnostics (wall clock)", "s",
           (0.1, 60.0), read_only=True),
-    # deck motion and landing windows (issue 10; README, deck motion); live, no rebuild
+    # deck motion and landing windows (README, deck motion); live, no rebuild
     Param("publish_deck", True, "publish /deck_motion_trajectory and /landing_window"),
     Param("ramp_x_m", RAMP.x_m, "ramp (round-down) x from the CG, + toward the bow", "m",
           (-1000.0, 1000.0)),
