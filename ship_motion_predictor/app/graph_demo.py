@@ -19,6 +19,11 @@ from pathlib import Path
 from ..engine.config import DEFAULT_METHOD
 
 TIME_SCALE = 10.0
+#: the wave_sensor's and the predictor's best-effort input queues hold this much wall time of
+#: samples, as their default depth of 50 does at 10 Hz in real time: at ``time_scale`` x the
+#: depth grows with it, or a stall of a loaded machine (0.1 s at 10x = 1 s of trial, a gap of
+#: the predictor's max_gap_s) drops samples and restarts the heave filter or the predictor
+INPUT_QUEUE_S = 5.0
 
 
 def executable(name: str) -> Path:
@@ -103,12 +108,15 @@ def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
     share = Path(env["AMENT_PREFIX_PATH"].split(os.pathsep)[0]) / "share" / "ship_motion_predictor"
     heading_deg = math.degrees(trial["heading_rad"])
     sim_time = _params(use_sim_time=True)
+    queue = _params(input_queue_depth=max(50, int(round(INPUT_QUEUE_S * time_scale
+                                                        * trial["rate_hz"]))))
     try:
         start("recorder", *sim_time, *_params(output_file=str(bag)),
               *(_params(exclude_regex=exclude_regex) if exclude_regex else []))
-        start("wave_sensor", *sim_time)
+        start("wave_sensor", *sim_time, *queue)
         start("predictor", "--params-file", str(share / "config" / "predictor.yaml"), *sim_time,
-              *_params(method=DEFAULT_METHOD, speed_m_s=trial["speed_m_s"], heading_deg=heading_deg))
+              *queue, *_params(method=DEFAULT_METHOD, speed_m_s=trial["speed_m_s"],
+                               heading_deg=heading_deg))
         time.sleep(3.0)  # discovery before the first sample
         t0 = time.monotonic()
         start("sea_simulator", *_params(
