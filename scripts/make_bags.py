@@ -6,16 +6,19 @@
     ... scripts/make_bags.py --readme                      # only re-evaluate, rewrite README
 
 Simulated trials: ``graph_demo.run_graph`` starts sea_simulator -> wave_sensor -> predictor
-(hybrid, 6 s) and the recorder, every node its own ``ros2 run`` process on sim time (the
-simulator's /clock at ``--time-scale`` trial seconds per wall second).  The recorder keeps every
-topic of the graph.  A recording from the live graph carries no trial description, so
+(the default method, 6 s) and the recorder, every node its own ``ros2 run`` process on sim time
+(the simulator's /clock at ``--time-scale`` trial seconds per wall second).  The recorder keeps
+every topic of the graph but the two trajectories (``--exclude-regex``); a recording that lost
+a message is made again.  The sea is seeded (one seed per trial), so a regenerated bag holds
+the same samples.  A recording from the live graph carries no trial description, so
 afterwards this script rewrites each file once, copying every record verbatim (chunks byte for
 byte, fresh indexes and summary) and adding the MCAP metadata record
 ``ship_motion_predictor.trial`` with the sea_simulator's conditions (the keys of
 ``SeaTrial.metadata()``, as in ``ship-motion-predictor simulate`` bags, plus ``recorded_from``
 and ``time_scale``): ``ship-motion-predictor evaluate bags/X.mcap`` then needs no flags.  Before
 it is accepted the description is checked against the recording: the simulator rebuilt from it
-must reproduce the recorded /ship/imu pitch to 1e-9 rad.
+must reproduce the recorded /ship/imu pitch (the IMU's noise and bias included) and the true
+pitch of /sim/imu to 1e-9 rad.
 
 The Spotter record goes through ``ship-motion-predictor import-waves`` (the CLI code path).
 
@@ -43,26 +46,33 @@ sys.path.insert(0, str(REPO))
 
 from ship_motion_predictor.bags import rosbag2 as rb  # noqa: E402
 from ship_motion_predictor.bags.trial_bags import TRIAL_METADATA_NAME  # noqa: E402
+from ship_motion_predictor.engine.config import DEFAULT_METHOD, METHODS  # noqa: E402
 from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES  # noqa: E402
 
 BAGS_DIR = REPO / "bags"
 SPOTTER_CSV = REPO / "data" / "spotter1945_clallam_bay_2021_FLT.csv.xz"
 SPOTTER_NAME = "spotter1945_clallam_bay_2021"
-#: 10 minutes of valid data + the lead-in: the wave_sensor withholds /wave_height for ~215 s
-#: while its heave filter settles, and the predictor needs 36 s of history after that.
-DURATION_S = 840.0
+#: 12 minutes: the wave_sensor withholds /wave_height for its 12-s warm-up and the predictor
+#: starts with 18 s of probe history, so ~11.5 minutes of predictions
+DURATION_S = 720.0
 TIME_SCALE = 10.0
 NOISE_M = 0.05  # probe / range noise std, as in the default trial
-#: left out of the recordings to keep bags/ under 40 MB: the 121-point trajectory is ~75 % of
-#: the bytes (~6 MB per 14-min bag compressed); /predicted_pitch (6 s ahead) is kept
-EXCLUDE_REGEX = "^/predicted_pitch_trajectory$"
+#: left out of the recordings to keep bags/ small: the 121-point pitch trajectory and the deck
+#: trajectory are most of the bytes; /predicted_pitch (6 s ahead) and /landing_window are kept
+EXCLUDE_REGEX = "^/(predicted_pitch_trajectory|deck_motion_trajectory)$"
+#: a recording that lost a sensor, IMU, truth or /wave_height message is made again
+#: (best-effort topics at 10x real time on a loaded machine), so a regenerated bag holds the
+#: same samples and its evaluate figures, figure for figure.  What the live predictor missed is
+#: counted, not retried: on a shared 2-core machine at 10x it misses runs of /wave_height that
+#: the recorder has (each longer than max_gap_s: a refill, 19 s without predictions)
+ATTEMPTS = 3
 #: the Spotter record is trimmed to this window (hours after its first row): 2.4 h of data with
 #: 6 of the record's 9 gaps > 1 s (8 s to 500 s long), so evaluate-waves on it takes ~20 s
 SPOTTER_WINDOW_H = (21.25, 23.75)
 EVAL_HORIZONS_S = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0)
+HORIZON_S = 6.0  #: the live predictor's horizon (its default)
 WAVE_HORIZONS_S = (1.0, 2.0, 3.0, 4.0, 5.0)
-METHODS = ("kernel", "hybrid")
 
 #: name -> (sea state, speed kn, heading deg, spreading s, seed)
 TRIALS = {
@@ -111,7 +121,8 @@ def sea_trial(name: str, duration_s: float):
 
 
 def check_metadata_matches_recording(path: Path, meta: dict, tol_rad: float = 1e-9) -> float:
-    """Rebuild the sea from ``meta`` and compare its pitch with the recorded /ship/imu."""
+    """Rebuild the sea from ``meta`` and compare it with the recording: the measured pitch
+    of /ship/imu (its noise and bias included) and the true pitch of /sim/imu."""
     import numpy as np
 
     from ship_motion_predictor.bags import trial_bags as bag_io
@@ -119,14 +130,44 @@ def check_metadata_matches_recording(path: Path, meta: dict, tol_rad: float = 1e
 
     cfg = TrialConfig.from_metadata(meta)
     sea = SeaTrial(cfg)
-    t, pitch = bag_io.read_pitch(path)
-    t_rel = np.rint((t - cfg.start_stamp_ns * 1e-9) * cfg.rate_hz) / cfg.rate_hz
-    expected = sea.sample(t_rel)["pitch"]
-    err = float(np.max(np.abs(expected - pitch)))
-    if err > tol_rad:
-        raise RuntimeError(f"{path}: the trial metadata does not reproduce the recorded pitch "
-                           f"(max error {err:.3g} rad)")
+    err = 0.0
+    for topic, key in ((bag_io.SHIP_IMU, "imu_pitch"), (bag_io.TRUE_IMU, "pitch")):
+        t, pitch = bag_io.read_pitch(path, topic)
+        t_rel = np.rint((t - cfg.start_stamp_ns * 1e-9) * cfg.rate_hz) / cfg.rate_hz
+        e = float(np.max(np.abs(sea.sample(t_rel)[key] - pitch)))
+        if e > tol_rad:
+            raise RuntimeError(f"{path}: the trial metadata does not reproduce the recorded "
+                               f"{topic} pitch (max error {e:.3g} rad)")
+        err = max(err, e)
     return err
+
+
+def lost_messages(path: Path, meta: dict) -> dict:
+    """Messages a recording lacks: per sensor and truth topic, the samples of the trial
+    missing; /wave_height's grid instants missing from the end of the driver's warm-up
+    (``COLD_START_S``) to the end; /predicted_pitch's from the node's minimum history on."""
+    import numpy as np
+
+    from ship_motion_predictor.bags import trial_bags as bag_io
+    from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S
+    from ship_motion_predictor.sensor.heave_compensation import COLD_START_S
+
+    rate = float(meta["rate_hz"])
+    n = int(round(float(meta["duration_s"]) * rate))  # samples 0 .. n - 1
+    counts = {t["name"]: t["message_count"] for t in rb.info(path)["topics"]}
+    lost = {topic: n - counts.get(topic, 0) for topic in (
+        bag_io.SENSOR_RANGE, bag_io.SENSOR_IMU, bag_io.SHIP_IMU, bag_io.TRUE_IMU,
+        bag_io.TRUE_WAVE_HEIGHT, bag_io.TRUE_HEAVE, bag_io.TRUE_WAVE_CG)}
+    k_wave = int(round(COLD_START_S * rate))  # the first sample after the warm-up
+    k_data = k_wave + int(round(DEFAULT_MIN_HISTORY_S * rate)) - 1  # the first prediction's
+    lead = int(round(HORIZON_S * rate))  # predictions are stamped t + T
+    t0 = int(meta["start_stamp_ns"]) * 1e-9
+    for topic, wanted in ((bag_io.WAVE_HEIGHT, np.arange(k_wave, n)),
+                          ("/predicted_pitch", np.arange(k_data, n) + lead)):
+        t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+                      for _lt, m in bag_io.read_topic(path, topic)])
+        lost[topic] = int(np.sum(~np.isin(wanted, np.rint((t - t0) * rate).astype(np.int64))))
+    return {topic: v for topic, v in lost.items() if v}
 
 
 def rewrite_with_metadata(path: Path, name: str, data: dict) -> None:
@@ -154,14 +195,24 @@ def make_trial_bag(name: str, out_dir: Path, time_scale: float, duration_s: floa
     from ship_motion_predictor.app.graph_demo import run_graph
 
     path = bag_path(name, out_dir)
+    trial = trial_dict(name, duration_s)
     with tempfile.TemporaryDirectory(prefix=f"make_bags_{name}_") as work:
         t0 = time.monotonic()
-        rec = run_graph(Path(work), trial_dict(name, duration_s), time_scale=time_scale,
-                        bag=Path(work) / path.name, exclude_regex=exclude_regex,
-                        log=lambda m: print(f"[{name}] {m}", flush=True))
         meta = sea_trial(name, duration_s).metadata()
+        for attempt in range(1, ATTEMPTS + 1):
+            rec = run_graph(Path(work), trial, time_scale=time_scale,
+                            bag=Path(work) / path.name, exclude_regex=exclude_regex,
+                            log=lambda m: print(f"[{name}] {m}", flush=True))
+            lost = lost_messages(rec, meta)
+            missed = lost.pop("/predicted_pitch", 0)
+            if not lost:
+                break
+            print(f"[{name}] attempt {attempt}: lost {lost}", flush=True)
+        else:
+            raise RuntimeError(f"{name}: every one of {ATTEMPTS} recordings lost messages")
         meta.update({"recorded_from": "live graph: sea_simulator -> wave_sensor -> predictor "
-                                      "(hybrid, horizon 6 s), recorder, use_sim_time",
+                                      f"({DEFAULT_METHOD}, horizon 6 s), recorder, "
+                                      "use_sim_time",
                      "time_scale": repr(float(time_scale)), "bag_name": name})
         err = check_metadata_matches_recording(rec, meta)
         rewrite_with_metadata(rec, TRIAL_METADATA_NAME, meta)
@@ -170,7 +221,7 @@ def make_trial_bag(name: str, out_dir: Path, time_scale: float, duration_s: floa
             path.write_bytes(rec.read_bytes())
         print(f"[{name}] {path} ({path.stat().st_size / 1e6:.2f} MB) in "
               f"{time.monotonic() - t0:.0f} s; metadata reproduces the recorded pitch to "
-              f"{err:.1e} rad", flush=True)
+              f"{err:.1e} rad; the live predictor missed {missed} grid instants", flush=True)
     return path
 
 
@@ -271,7 +322,7 @@ def readme_tables(results: list[dict]) -> str:
               "`ship-motion-predictor evaluate FILE --method M --horizons "
               + ",".join(f"{h:g}" for h in EVAL_HORIZONS_S) + "` (conditions from the "
               "bag's trial metadata), and of the live predictor's recorded `/predicted_pitch` "
-              "(hybrid, 6 s ahead; `evaluation.score_recorded_predictions`).", "",
+              f"({DEFAULT_METHOD}, 6 s ahead; `evaluation.score_recorded_predictions`).", "",
               "| file | method | " + " | ".join(f"{h:g} s" for h in EVAL_HORIZONS_S) + " |",
               "|---|---|" + "---|" * len(EVAL_HORIZONS_S)]
     for r in results:

@@ -7,9 +7,11 @@ accuracy bags/README.md states is what ``ship-motion-predictor evaluate`` comput
 * ``mcap`` (the reference reader) and ``mcap_ros2`` (its ROS 2 decoder): profile ros2, ros2msg
   schemas, cdr channels with ``offered_qos_profiles`` and ``topic_type_hash``, zstd chunks, the
   ``rosbag2`` metadata record consistent with the content; ``rosbag2_mcap.info`` agrees.
-* Simulated bags: the ``ship_motion_predictor.trial`` record rebuilds the recorded sea (pitch
-  and true probe elevation to 1e-9), matches the README's conditions, and the bag holds about
-  10 minutes of valid predictions after the driver's warm-up.
+* Simulated bags: the ``ship_motion_predictor.trial`` record rebuilds the recorded sea (the
+  ship IMU's measured pitch with its noise and bias, the true pitch of /sim/imu and the true
+  probe elevation, to 1e-9), matches the README's conditions; /wave_height starts after the
+  driver's warm-up, the live predictions (of the method the metadata names) with the node's
+  minimum history, at least 80 % of the grid instants (the live node refilled a few times).
 * README accuracy tables parsed and recomputed: ``evaluate --json`` (no flags: the conditions
   come from the bag) per method and horizon, ``score_recorded_predictions`` for the live
   /predicted_pitch, ``evaluate-waves`` for the Spotter record -- all within 6e-5 (the README
@@ -28,9 +30,12 @@ import pytest
 import yaml
 
 from ship_motion_predictor.app import cli
-from ship_motion_predictor.bags import trial_bags as bag_io
-from ship_motion_predictor.bags import rosbag2 as rb
 from ship_motion_predictor.app.evaluation import score_recorded_predictions
+from ship_motion_predictor.bags import rosbag2 as rb
+from ship_motion_predictor.bags import trial_bags as bag_io
+from ship_motion_predictor.engine.config import METHODS
+from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S
+from ship_motion_predictor.sensor.heave_compensation import COLD_START_S
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
@@ -160,15 +165,16 @@ def test_mcap_reads_every_file_and_our_info_agrees(path):
 
 @pytest.mark.parametrize("path", SIM, ids=[p.stem for p in SIM])
 def test_trial_metadata_rebuilds_the_recorded_sea(path):
-    from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig
     from ship_motion_predictor.physics.units import m_s_to_knots
+    from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig
 
     meta = bag_io.read_metadata(path)
     cfg = TrialConfig.from_metadata(meta)
     sea = SeaTrial(cfg)
     assert float(meta["probe_x_m"]) == sea.probe_x_m
     t0 = cfg.start_stamp_ns * 1e-9
-    for topic, key, reader in (("/ship/imu", "pitch", bag_io.read_pitch),
+    for topic, key, reader in ((bag_io.SHIP_IMU, "imu_pitch", bag_io.read_pitch),
+                               (bag_io.TRUE_IMU, "pitch", bag_io.read_pitch),
                                ("/sim/wave_height_true", "eta_probe_true",
                                 lambda p, topic: bag_io.read_point_z(p, topic))):
         t, v = reader(path, topic=topic)
@@ -184,13 +190,24 @@ def test_trial_metadata_rebuilds_the_recorded_sea(path):
     assert ("head seas" in row) if deg == 0 else (f"{deg:g} deg bow seas" in row)
     assert ("long-crested" in row) if cfg.spreading_s == 0 else (f"s = {cfg.spreading_s:g}" in row)
     assert f"{100 * cfg.noise_m:g} cm probe noise" in row
-    # about 10 minutes of valid live predictions after the driver's warm-up
+    # /wave_height from the end of the driver's warm-up to the end, every grid instant; the
+    # live predictions (stamped t + 6 s) from the node's minimum history on, each instant
+    # once, at least 80 % of the possible ones (the live node missed input at 10x on a loaded
+    # machine: a few refills of 19 s; bags/README.md)
     t_w, _ = bag_io.read_wave_height(path)
-    assert 200.0 < t_w[0] - t0 < 230.0
+    assert t_w[0] - t0 == pytest.approx(COLD_START_S, abs=1e-6)
+    assert t_w.size == round((t_w[-1] - t_w[0]) * cfg.rate_hz) + 1
+    assert t_w[-1] - t0 == pytest.approx(cfg.duration_s - 1.0 / cfg.rate_hz, abs=1e-6)
     preds = bag_io.read_topic(path, "/predicted_pitch")
-    assert len(preds) >= 0.95 * 10 * 600
-    first = preds[0][1].header.stamp
-    assert first.sec + 1e-9 * first.nanosec - 6.0 >= t_w[0] + 36.0 - 0.2
+    k = np.rint([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec - 6.0 - t_w[0])
+                 * cfg.rate_hz for _lt, m in preds]).astype(int)
+    first = round(DEFAULT_MIN_HISTORY_S * cfg.rate_hz) - 1
+    assert k[0] == first and k[-1] <= t_w.size - 1 and np.all(np.diff(k) >= 1)
+    assert k.size >= 0.8 * (t_w.size - first)
+    # ... by the predictor running the method the metadata names
+    methods = {kv.value for _t, m in bag_io.read_topic(path, "/diagnostics") for st in m.status
+               if st.name.startswith("predictor") for kv in st.values if kv.key == "method"}
+    assert len(methods) == 1 and f"({methods.pop()}, horizon 6 s)" in meta["recorded_from"]
 
 
 @pytest.mark.parametrize("path", FILES, ids=ids)
@@ -205,7 +222,7 @@ def test_readme_states_what_evaluate_computes(path):
         assert f"`{t['name']}` ({t['message_count']})" in row["topics (messages)"]
     if path in SIM:
         rows = _rows(["file", "method"], path.name)
-        assert {r["method"] for r in rows} == {"kernel", "hybrid"}
+        assert {r["method"] for r in rows} == set(METHODS)
         for r in rows:
             horizons = [k for k in r if k.endswith(" s")]
             stated = [float(r[k]) for k in horizons]

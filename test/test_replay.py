@@ -3,9 +3,11 @@
 The player publishes /clock and only /wave_height and /ship/imu (topic selection: the bag's own
 recorded /predicted_pitch must not collide with the live one); the predictor runs with
 ``use_sim_time`` and the bag's trial conditions (speed and heading from its
-``ship_motion_predictor.trial`` metadata), hybrid, 6 s ahead, as when the bag was recorded.
+``ship_motion_predictor.trial`` metadata), hybrid, 6 s ahead: the method whose figure
+bags/README.md states beside the others (the node's default, adaptive, is checked against the
+offline engine in test_predictor_node.py, where the test fixes the order of pitch and waves).
 
-* ``carrier_ss6_20kn_head.mcap`` is replayed whole (from its first /wave_height sample, ~10.4
+* ``carrier_ss6_20kn_head.mcap`` is replayed whole (from its first /wave_height sample, ~11.8
   min of bag time); the other bags from ``PARTIAL_S`` before their end (every bag goes through
   the player; a partial replay is a fresh start of the predictor mid-trial, so it also checks
   the refill).
@@ -30,7 +32,7 @@ namespace of its own with ROS remapping rules (``-r``) on both processes.
 Rate: ``RATE`` = 20x real time, with the predictor's /wave_height history depth raised to 1000
 for margin on a loaded CI machine; benchmarks/replay.py found replay lossless up to 50x with
 the shipped depth of 50 (marginally: 3 samples lost in one run of five; losses from 70x)
-and up to 100x with depth 1000.  About 100 s in all (34 s for the whole bag).
+and up to 100x with depth 1000.  About 100 s in all (35 s for the whole bag).
 """
 
 import math

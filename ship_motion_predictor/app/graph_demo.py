@@ -83,13 +83,15 @@ def stop_processes(procs: dict, log, names=None) -> None:
 
 def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
               log=print, bag: Path | None = None, exclude_regex: str = "",
-              monitor=None, monitor_every_s: float = 30.0) -> Path:
+              monitor=None, monitor_every_s: float = 30.0,
+              method: str = DEFAULT_METHOD) -> Path:
     """Run the graph on ``trial`` (TrialConfig fields, SI); return the recorded MCAP path.
 
     ``trial`` keys: speed_m_s, heading_rad, hs_m, tp_s, spreading_s, noise_m, duration_s,
     rate_hz, seed.  ``bag``: the recording's path (default ``out_dir/demo_graph.mcap``);
     node logs go to ``out_dir/logs``.  ``exclude_regex``: topics the recorder leaves out.
     ``monitor({name: pid})`` is called every ``monitor_every_s`` while the trial runs.
+    ``method``: the predictor's (default: the default method of every command).
     """
     out_dir = Path(out_dir)
     bag = Path(bag) if bag is not None else out_dir / "demo_graph.mcap"
@@ -115,7 +117,7 @@ def run_graph(out_dir: Path, trial: dict, time_scale: float = TIME_SCALE,
               *(_params(exclude_regex=exclude_regex) if exclude_regex else []))
         start("wave_sensor", *sim_time, *queue)
         start("predictor", "--params-file", str(share / "config" / "predictor.yaml"), *sim_time,
-              *queue, *_params(method=DEFAULT_METHOD, speed_m_s=trial["speed_m_s"],
+              *queue, *_params(method=method, speed_m_s=trial["speed_m_s"],
                                heading_deg=heading_deg))
         time.sleep(3.0)  # discovery before the first sample
         t0 = time.monotonic()
