@@ -385,7 +385,7 @@ def main(argv=None) -> int:
                     help=f"topics the recorder leaves out (default {EXCLUDE_REGEX!r})")
     ap.add_argument("--readme", action="store_true", help="only rewrite bags/README.md")
     args = ap.parse_args(argv)
-    # a domain of our own, away from `make demo` (0) and the test sessions (1..100)
+    # a domain of our own, away from `make demo` (0) and the test runs (1..100)
     os.environ.setdefault("ROS_DOMAIN_ID", "101")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)

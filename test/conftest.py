@@ -1,6 +1,6 @@
 """Shared fixtures: an isolated ROS 2 environment and the installed ros2-run executables.
 
-Every pytest session picks its own ROS_DOMAIN_ID and keeps discovery on localhost, so
+Every test run picks its own ROS_DOMAIN_ID and keeps discovery on localhost, so
 concurrent runs never hear each other.  Node processes are started through
 ``<prefix>/lib/ship_motion_predictor/<exe>``, exactly where ``ros2 run`` looks.
 """
@@ -33,7 +33,7 @@ PREFIX = Path(sys.prefix)
 
 
 def _domain_id() -> int:
-    # 0..101 are the portable domain ids; spread sessions by pid.
+    # 0..101 are the portable domain ids; spread the runs by pid.
     return 1 + os.getpid() % 100
 
 

@@ -1,4 +1,4 @@
-"""engine/adaptive: the online correction of the hybrid from the measured pitch (issue 9).
+"""engine/adaptive: the online correction of the hybrid from the measured pitch.
 
 A synthetic sea trial whose ship pitches with the model's RAO x 0.85 e^{0.25 i}; the prior is
 the model's kernel on the probe record and on a perfect wave forecast (the true future record),

@@ -1,8 +1,8 @@
-"""A clean stop every time (issue 11): each node, started as ``ros2 run`` starts it, under load,
+"""A clean stop every time: each node, started as ``ros2 run`` starts it, under load,
 stopped by SIGINT, SIGTERM and SIGINT to the process group (Ctrl-C under ``ros2 run``: the
 ``ros2`` parent and the node both get it), exits 0 with no traceback.
 
-``SMP_STOP_REPEATS`` (default 3) stops per node and input mode; issue 11 asks 50.
+``SMP_STOP_REPEATS`` (default 3) stops per node and input mode; 50 for a long check.
 """
 
 import math

@@ -1,4 +1,4 @@
-"""Cold start of the live graph (issue 11): sea_simulator and wave_sensor started together with
+"""Cold start of the live graph: sea_simulator and wave_sensor started together with
 their defaults at time scale 1 give the first /wave_height within 20 s, and the early samples
 are accurate against the simulator's truth (/sim/wave_height_true); with the predictor started
 at the same moment, the first /predicted_pitch comes within 45 s."""
@@ -88,7 +88,7 @@ def _imu_pitch(m) -> tuple[int, float]:
     return stamp, math.asin(2.0 * (q.w * q.y - q.z * q.x))
 
 
-#: the goal (issue 11) is 45 s; the margin is for a loaded 2-core machine (all three nodes start
+#: the goal is 45 s; the margin is for a loaded 2-core machine (all three nodes start
 #: at once and the predictor builds its kernel while the sensor warms up)
 FIRST_PREDICTION_LIMIT_S = 45.0
 

@@ -10,11 +10,14 @@ ROOT = Path(__file__).resolve().parent.parent
 README_MAX_LINES = 200
 #: product text: the front page, the site, the package, the benchmarks, the scripts
 SCANNED = ["README.md", "ARCHITECTURE.md", "CHANGELOG.rst", "bags/README.md", "data/README.md",
-           "docs", "ship_motion_predictor", "benchmarks", "scripts"]
+           "docs", "ship_motion_predictor", "benchmarks", "scripts", "test"]
 SUFFIXES = {".md", ".rst", ".py", ".yaml", ".txt", ".html", ".js", ".css", ".cfg", ".toml"}
 SKIPPED = ("_build", "vendor", "__pycache__")
-#: "issue 9", "issues 8, 10", "issue #3", "session" (not the ``start_new_session`` argument)
-HISTORY = re.compile(r"\bissues?\s*#?\s*\d|\bsessions?\b", re.IGNORECASE)
+#: "issue 9", "issues 8, 10", "issue #3", "session" (not the ``start_new_session`` argument nor
+#: pytest's ``scope="session"``)
+HISTORY = re.compile(r"\bissues?\s*#?\s*\d|\bsessions?\b(?!\")", re.IGNORECASE)
+#: this file: it names the words it looks for
+SELF = Path(__file__).resolve()
 
 
 def product_files():
@@ -24,7 +27,7 @@ def product_files():
             yield path
         elif path.is_dir():
             for f in sorted(path.rglob("*")):
-                if f.is_file() and f.suffix in SUFFIXES \
+                if f.is_file() and f.suffix in SUFFIXES and f.resolve() != SELF \
                         and not any(part in SKIPPED for part in f.relative_to(ROOT).parts):
                     yield f
 
@@ -41,7 +44,7 @@ def history_mentions(paths):
 
 def test_history_pattern_catches_issue_numbers_and_sessions_only():
     lines = ["issue 11 asks", "Issues 8, 10", "issue #3", "this Session", "start_new_session=True",
-             "an issue with the probe", "sessionless"]
+             "an issue with the probe", "sessionless", '@pytest.fixture(scope="session")']
     assert [ln for ln in lines if HISTORY.search(ln)] == lines[:4]
 
 

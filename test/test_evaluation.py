@@ -77,7 +77,7 @@ def test_evaluate_result_and_skipping(kernel):
 
 
 def test_ss6_head_sea_benchmark(kernel, capsys):
-    """Issue 3 targets on a synthetic SS6 20 kn head sea with 5 cm probe noise."""
+    """The hybrid's targets on a synthetic SS6 20 kn head sea with 5 cm probe noise."""
     t, eta, pitch = _sea(900.0, seed=3, noise_m=0.05)
     hs = [float(h) for h in range(13)]
     rk = evaluate(t, eta, t, pitch, kernel, StreamingConfig(method="kernel"), horizons_s=hs)

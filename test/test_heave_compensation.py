@@ -237,7 +237,7 @@ def test_simulator_ss6_20kn_below_5_percent_and_no_drift_over_an_hour():
 
 
 def test_one_imu_stamp_a_day_ahead_does_not_stall_the_compensator():
-    """Issue 11: one IMU message stamped a day ahead used to reject every later sample."""
+    """One IMU message stamped a day ahead used to reject every later sample."""
     km = KinematicMount(n=40, seed=3)
     t = np.arange(0.0, 60.0, 0.1)
     d = km.sample(t)

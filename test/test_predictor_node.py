@@ -250,7 +250,7 @@ def test_bad_input_withheld_flagged_recovered(start_node, probe):
     got = assert_published_as_offline(poses, stamps, traj, stds, valid)
     assert all(std > 0 for _, std in got.values())
     # nothing for data instants while refilling after the gap (min_history_s of new
-    # data; the node's warm start, issue 11: tau_e = 36 s before it)
+    # data; the node's warm start: tau_e = 36 s before it)
     data_instants = np.array(sorted(got)) - 6.0
     gap_end = T0 + t[570]
     assert not np.any((data_instants >= gap_end - 1e-6)

@@ -24,7 +24,7 @@ offline engine in test_predictor_node.py, where the test fixes the order of pitc
   replay it also equals ``ship-motion-predictor evaluate BAG --method hybrid`` on the bag and
   the figure bags/README.md states (within 1e-4: the README rounds to 4 decimals).
 
-Isolation: the pytest session's ROS domain can be shared with stray nodes on a shared machine
+Isolation: the test run's ROS domain can be shared with stray nodes on a shared machine
 (a foreign /wave_height publisher once doubled the predictor's input), so each test remaps the
 names it uses -- /wave_height, /ship/imu, /clock, /predicted_pitch, /diagnostics -- under a
 namespace of its own with ROS remapping rules (``-r``) on both processes.

@@ -58,7 +58,7 @@ def _params(**kw) -> list[str]:
 
 
 def start_node(procs: dict, logs: Path, env: dict, name: str, *args) -> None:
-    """Start the installed executable ``name`` with ``--ros-args args`` in its own session
+    """Start the installed executable ``name`` with ``--ros-args args`` in a process group of its own
     (output to ``logs/<name>.log``); ``procs[name]`` is its Popen."""
     fh = open(logs / f"{name}.log", "w")
     procs[name] = subprocess.Popen([str(executable(name)), "--ros-args", *args], env=env,
