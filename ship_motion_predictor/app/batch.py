@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import glob
-import json
 import math
 import os
 import sys
@@ -18,6 +17,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
+
+from . import json_out
 
 
 @dataclass
@@ -45,6 +46,18 @@ def expand_bags(patterns: list[str]) -> list[str]:
 def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                else os.cpu_count() or 1)
+
+
+def capped_jobs(asked: int | None, stream=sys.stderr) -> int:
+    """``--jobs``: at most one process per CPU (more only adds memory: a process per bag holds
+    its whole bag); said on ``stream`` when capped.  None: one per CPU."""
+    cpus = default_jobs()
+    if asked is None:
+        return cpus
+    if asked > cpus:
+        stream.write(f"--jobs {asked}: capped at {cpus}, the CPUs available\n")
+        return cpus
+    return int(asked)
 
 
 def _timed(worker: Callable[[str], dict], path: str) -> BagOutcome:
@@ -136,12 +149,12 @@ def evaluate_many(args, worker) -> bool:
         return False
     if getattr(args, "plot", None):
         raise ValueError("--plot takes one bag")
-    jobs = args.jobs or default_jobs()
+    jobs = capped_jobs(args.jobs)
     outcomes = run_many(functools.partial(_without_series, worker, args), paths, jobs,
                         Progress(len(paths)))
     for o in outcomes:
         if args.json:
-            print(json.dumps({"bag": o.path, **(o.result or {"error": o.error})}, default=str))
+            print(json_out.dumps({"bag": o.path, **(o.result or {"error": o.error})}, default=str))
     if not args.json:
         print(summary_table(outcomes))
         done = [o for o in outcomes if o.result is not None]

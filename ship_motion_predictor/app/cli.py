@@ -16,12 +16,12 @@ Bad arguments and bad files give one line on stderr and exit status 2, never a t
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
 from ..deck.landing_window import WindowSettings
 from ..physics.units import knots_to_m_s
+from . import json_out
 from .batch import evaluate_many
 from .cli_args import parser
 
@@ -153,7 +153,7 @@ def cmd_evaluate(args):
         plot_evaluation(result, args.plot)
         result["plot"] = args.plot
     if args.json:
-        print(json.dumps({k: v for k, v in result.items() if k != "series"}))
+        print(json_out.dumps({k: v for k, v in result.items() if k != "series"}))
     else:
         print(format_table(result))
         if args.plot:
@@ -166,7 +166,7 @@ def cmd_evaluate_waves(args):
     if evaluate_many(args, evaluate_waves_result):
         return
     result = evaluate_waves_result(args, args.bag)
-    print(json.dumps(result) if args.json else format_table(result))
+    print(json_out.dumps(result) if args.json else format_table(result))
 
 
 def cmd_kernel(args):
@@ -194,9 +194,12 @@ def cmd_kernel(args):
     peak = int(np.argmax(np.abs(values)))
     print(f"peak |K| = {abs(values[peak]):.4g} rad/m/s at t = {t[peak]:.1f} s")
     if args.csv:
-        np.savetxt(args.csv, np.column_stack([t, values, (t >= args.horizon_s) * values]),
-                   delimiter=",", header="t_s,kernel_rad_per_m_s,truncated_rad_per_m_s",
-                   comments="", fmt="%.9g")
+        from ..files import replacing
+
+        with replacing(args.csv) as tmp:
+            np.savetxt(tmp, np.column_stack([t, values, (t >= args.horizon_s) * values]),
+                       delimiter=",", header="t_s,kernel_rad_per_m_s,truncated_rad_per_m_s",
+                       comments="", fmt="%.9g")
         print(f"csv: {args.csv}")
     if args.plot:
         from .plotting import plot_kernel
@@ -230,10 +233,10 @@ def cmd_bag(args):
     from ..bags import rosbag2 as rosbag2_mcap
 
     if args.bag_command == "info":
-        print(json.dumps(rosbag2_mcap.info(args.bag), indent=2, default=str))
+        print(json_out.dumps(rosbag2_mcap.info(args.bag), indent=2, default=str))
     else:
         stats = rosbag2_mcap.recover(args.bag, args.out)
-        print(json.dumps(stats, default=str))
+        print(json_out.dumps(stats, default=str))
 
 
 def cmd_demo(args):

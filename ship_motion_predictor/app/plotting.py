@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from ..files import replacing
 
 
 def _pyplot():
@@ -12,6 +16,13 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _save(fig, path) -> None:
+    """The figure to ``path`` (format from its extension), written through a temporary file."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=fmt)
 
 
 def plot_kernel(t, values, horizon_s, path=None, title="", ax=None):
@@ -34,7 +45,7 @@ def plot_kernel(t, values, horizon_s, path=None, title="", ax=None):
     ax.legend(loc="upper right", fontsize=8)
     if fig is not None:
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        _save(fig, path)
         plt.close(fig)
 
 
@@ -67,5 +78,5 @@ def plot_evaluation(result, path, window_s=120.0):
     plot_kernel(series["kernel_t_s"], series["kernel_rad_per_m_s"], series["horizon_s"],
                 title="pitch kernel K(t) (Eq. 34)", ax=a3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     plt.close(fig)

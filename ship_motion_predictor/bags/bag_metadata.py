@@ -18,6 +18,7 @@ from pathlib import Path
 
 import yaml
 
+from ..files import replacing_text
 from .qos import normalise_qos
 
 METADATA_VERSION = 9
@@ -99,8 +100,7 @@ def write_metadata_yaml(folder: str | Path, files: list[FileStats],
     """``<folder>/metadata.yaml`` for a split bag, so ``ros2 bag info|play <folder>`` read it.
     Written to a temporary file and renamed: a reader never sees half of it."""
     path = Path(folder) / METADATA_FILE
-    tmp = path.with_name(f".{METADATA_FILE}.part")
     doc = {"rosbag2_bagfile_information": bag_metadata(files, topics)}
-    tmp.write_text(yaml.safe_dump(doc, default_flow_style=False, sort_keys=False))
-    os.replace(tmp, path)
+    with replacing_text(path) as fh:
+        fh.write(yaml.safe_dump(doc, default_flow_style=False, sort_keys=False))
     return path

@@ -29,6 +29,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Schema, Statistics, SummaryOffset)
 from mcap.stream_reader import get_chunk_data_stream
 
+from ..files import replacing
 from .bag_metadata import FileStats, TopicStats, serialized_metadata
 from .errors import BagError, BagWriteError
 from .qos import parse_qos_yaml
@@ -338,20 +339,16 @@ def recover(src: str | Path, dst: str | Path, metadata: dict | None = None) -> d
         if f.read(len(MAGIC)) != MAGIC:
             raise BagError(f"{src} is not an MCAP file (bad magic): nothing to recover")
         size = f.seek(0, io.SEEK_END)
-        try:
-            with open(dst, "wb") as out:
-                out.write(MAGIC)
-                _scan(f, contents, out, drop={"rosbag2", *metadata})
-                if contents.header is None:
-                    raise BagError(f"{src}: its MCAP header is damaged: nothing to recover")
-                out.truncate(contents.end)
-                out.seek(contents.end)
-                records = [(str(k), {str(a): str(b) for a, b in v.items()})
-                           for k, v in metadata.items()]
-                write_tail(out, contents, records + _closing_records(contents, dst))
-        except BaseException:
-            dst.unlink(missing_ok=True)
-            raise
+        with replacing(dst) as tmp, open(tmp, "wb") as out:
+            out.write(MAGIC)
+            _scan(f, contents, out, drop={"rosbag2", *metadata})
+            if contents.header is None:
+                raise BagError(f"{src}: its MCAP header is damaged: nothing to recover")
+            out.truncate(contents.end)
+            out.seek(contents.end)
+            records = [(str(k), {str(a): str(b) for a, b in v.items()})
+                       for k, v in metadata.items()]
+            write_tail(out, contents, records + _closing_records(contents, dst))
     counts = contents.counts()
     return {"source": str(src), "output": str(dst), "messages": sum(counts.values()),
             "chunks": len(contents.chunks), "source_chunks": len(contents.chunks),

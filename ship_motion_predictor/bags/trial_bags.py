@@ -33,11 +33,11 @@ The trial description is an MCAP metadata record named ``ship_motion_predictor.t
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ..files import replacing
 from ..physics.rotations import pitch_from_quaternion as quaternion_pitch
 from . import messages as rm
 from .errors import BagError
@@ -175,13 +175,18 @@ def _open_writer(path: Path, topics) -> Rosbag2McapWriter:
 def write_trial(path, trial) -> Path:
     """Write ``trial`` (:class:`simulator.Trial`) to the MCAP file ``path``; returns the path.
 
-    Written to ``path + '.part'`` and renamed, so a failed write leaves no half bag behind.
+    Written to a temporary file and renamed (:func:`files.replacing`), so a failed write
+    leaves no half bag behind and a symlink, FIFO or device at ``path`` is refused.
     log_time = publish_time = the header stamp.  Each chunk holds one topic (written in
     blocks of ``BLOCK_S`` trial seconds), so a reader of one topic decompresses only that
     topic's chunks (mcap's chunk indexes list the channels of each chunk).
     """
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
+    with replacing(path) as tmp:
+        _write_trial_file(tmp, trial)
+    return Path(path)
+
+
+def _write_trial_file(tmp: Path, trial) -> None:
     d = trial.data
     sec = np.floor(trial.t_s + 1e-9)
     velocity_at = np.concatenate(([True], sec[1:] > sec[:-1]))
@@ -203,8 +208,6 @@ def write_trial(path, trial) -> Path:
             w.flush()
     w.add_metadata(TRIAL_METADATA_NAME, {k: str(v) for k, v in trial.metadata().items()})
     w.close()
-    os.replace(tmp, path)
-    return path
 
 
 def write_wave_record(path, record) -> Path:
@@ -218,18 +221,16 @@ def write_wave_record(path, record) -> Path:
     stamps = np.rint(t * 1e9).astype(np.int64)
     if np.any(np.diff(stamps) <= 0):
         raise ValueError("wave record stamps must be strictly increasing")
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
     enc = rm.encoder(POINT_STAMPED)
-    w = _open_writer(tmp, [WAVE_HEIGHT])
-    for t_ns, z in zip(stamps.tolist(), eta.tolist()):
-        w.write(WAVE_HEIGHT, enc(point_message(t_ns, PROBE_FRAME, z)), t_ns, t_ns)
-    meta = {"source": str(getattr(record, "source", ""))}
-    meta.update({f"count_{k}": str(v) for k, v in getattr(record, "counts", {}).items()})
-    w.add_metadata(WAVE_RECORD_METADATA_NAME, meta)
-    w.close()
-    os.replace(tmp, path)
-    return path
+    with replacing(path) as tmp:
+        w = _open_writer(tmp, [WAVE_HEIGHT])
+        for t_ns, z in zip(stamps.tolist(), eta.tolist()):
+            w.write(WAVE_HEIGHT, enc(point_message(t_ns, PROBE_FRAME, z)), t_ns, t_ns)
+        meta = {"source": str(getattr(record, "source", ""))}
+        meta.update({f"count_{k}": str(v) for k, v in getattr(record, "counts", {}).items()})
+        w.add_metadata(WAVE_RECORD_METADATA_NAME, meta)
+        w.close()
+    return Path(path)
 
 
 # -- reading --------------------------------------------------------------------------------

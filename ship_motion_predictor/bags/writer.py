@@ -31,6 +31,7 @@ from mcap.data_stream import RecordBuilder
 from mcap.records import Channel, Schema
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
+from ..files import OutputFileError, open_new_regular
 from . import messages
 from .bag_metadata import MESSAGE_ENCODING, FileStats, TopicStats, serialized_metadata
 from .errors import BagError, BagWriteError
@@ -51,7 +52,7 @@ class SyncedFile:
     everything written so far as complete (``good``)."""
 
     def __init__(self, path: Path, fsync: bool):
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.fd = open_new_regular(path)  # a symlink, FIFO or device is refused
         self.fsync = fsync
         self.offset = 0
         self.good = 0
@@ -134,6 +135,8 @@ class Rosbag2McapWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.stream = SyncedFile(self.path, fsync)
+        except OutputFileError as exc:
+            raise BagError(str(exc)) from exc
         except OSError as exc:
             raise BagError(f"cannot create bag file {self.path}: {exc}") from exc
         self._mcap = Writer(self.stream, chunk_size=sys.maxsize,
@@ -304,7 +307,12 @@ class Rosbag2McapWriter:
         except OSError as exc:
             self._fail(exc)
         self.closed = True
-        self.stream.close()
+        try:
+            self.stream.close()   # a deferred write error (NFS, EIO) shows here
+        except OSError as exc:
+            self.error = BagWriteError(f"bag {self.path}: closing failed: "
+                                       f"{exc.strerror or exc}", exc.errno)
+            raise self.error from exc
 
     def _fail(self, exc: OSError, lost: int = 0):
         """A write failed: finish the file at its last good chunk, raise BagWriteError."""

@@ -3,12 +3,19 @@
 Routes: ``/`` the page, ``/static/...`` its files (uPlot vendored under ``static/vendor``),
 ``/ws`` a WebSocket that pushes one JSON frame (``DisplayState.snapshot``) to every client
 ``rate_hz`` times per second, ``/snapshot.json`` the current frame once.
+
+Hostile clients: a connection that has not sent a whole request within ``HEADER_TIMEOUT_S`` of
+connecting (or of its last response) is closed (aiohttp's keep-alive timer, which starts at the
+connection), and at most ``MAX_CONNECTIONS`` are open at once: a connection beyond is closed as
+soon as accepted, so half-open requests can neither pile up nor use up the file descriptors.
+Reaching the cap is logged once, and again only after the count fell back under half of it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import threading
 import time
 from pathlib import Path
@@ -17,14 +24,30 @@ from typing import Callable
 from aiohttp import WSMsgType, web
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
+#: seconds a connection may take to send a whole request (and may stay idle between requests)
+HEADER_TIMEOUT_S = 10.0
+#: connections open at once at most (pages, WebSockets, requests); a page holds one or two
+MAX_CONNECTIONS = 128
+
+
+class _Refused(asyncio.Protocol):
+    """A connection over the cap: closed at once."""
+
+    def connection_made(self, transport) -> None:
+        transport.abort()
 
 
 class DisplayServer:
     """``snapshot(wall_s) -> dict`` is called once per frame (from the server thread)."""
 
     def __init__(self, snapshot: Callable[[float], dict], host: str = "127.0.0.1",
-                 port: int = 8765, rate_hz: float = 10.0):
+                 port: int = 8765, rate_hz: float = 10.0,
+                 log: Callable[[str], None] | None = None):
         self._snapshot = snapshot
+        self._log = log or logging.getLogger(__name__).warning
+        self.refused = 0  #: connections closed because the cap was reached
+        self._at_cap = False
+        self._server: asyncio.AbstractServer | None = None
         self.host, self.port, self.rate_hz = host, int(port), float(rate_hz)
         self._clients: set[web.WebSocketResponse] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -85,16 +108,36 @@ class DisplayServer:
         app.router.add_get("/ws", self._websocket)
         app.router.add_get("/snapshot.json", self._snapshot_json)
         app.router.add_static("/static/", STATIC_DIR, show_index=False)
-        self._runner = web.AppRunner(app, access_log=None)
+        self._runner = web.AppRunner(app, access_log=None,
+                                     handler_args={"keepalive_timeout": HEADER_TIMEOUT_S})
         await self._runner.setup()
-        site = web.TCPSite(self._runner, self.host, self.port, reuse_address=True)
-        await site.start()
+        self._server = await asyncio.get_running_loop().create_server(
+            self._accept, self.host, self.port, reuse_address=True)
         if self.port == 0:  # an ephemeral port: report the one bound
-            self.port = site._server.sockets[0].getsockname()[1]  # noqa: SLF001
+            self.port = self._server.sockets[0].getsockname()[1]
         self._pusher = asyncio.get_running_loop().create_task(self._push())
+
+    def _accept(self) -> asyncio.Protocol:
+        """The protocol of a new connection: aiohttp's, or :class:`_Refused` over the cap."""
+        server = self._runner.server
+        open_now = len(server.connections)
+        if open_now >= MAX_CONNECTIONS:
+            self.refused += 1
+            if not self._at_cap:
+                self._at_cap = True
+                self._log(f"LSO display: {open_now} connections open, the cap: refusing new "
+                          "ones until some close")
+            return _Refused()
+        if self._at_cap and open_now < MAX_CONNECTIONS // 2:
+            self._at_cap = False
+            self._log(f"LSO display: accepting connections again ({self.refused} refused "
+                      "so far)")
+        return server()
 
     async def _shutdown(self) -> None:
         self._pusher.cancel()
+        if self._server is not None:
+            self._server.close()
         for ws in list(self._clients):
             await ws.close()
         if self._runner is not None:

@@ -290,6 +290,12 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
 
 
+def is_message_class(cls) -> bool:
+    """True for a generated ROS 2 message class (what ``create_publisher`` takes)."""
+    return isinstance(cls, type) and hasattr(type(cls), "_TYPE_SUPPORT") \
+        and hasattr(cls, "get_fields_and_field_types")
+
+
 class Diagnostics:
     """Publishes DiagnosticArray messages on /diagnostics (reliable, depth 10)."""
 

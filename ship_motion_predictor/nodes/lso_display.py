@@ -89,7 +89,7 @@ class LsoDisplayNode(NodeBase):
         from ..display.server import DisplayServer  # aiohttp: only where it is needed
 
         self.server = DisplayServer(self.state.snapshot, p["bind_address"], p["port"],
-                                    p["update_rate_hz"])
+                                    p["update_rate_hz"], log=self.get_logger().warning)
         try:
             self.url = self.server.start()
         except OSError as exc:

@@ -7,111 +7,21 @@ and the recorded QoS, from a playback thread while the executor spins (parameter
 
 from __future__ import annotations
 
-import re
 import threading
 import time
-from functools import partial
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ..bags import rosbag2 as rb
-from .common import (ConfigError, Diagnostics, NodeBase, Param, declare, message_class,
-                     run_node)
+from .common import (ConfigError, Diagnostics, NodeBase, declare, is_message_class,
+                     message_class, run_node)
+from .player_params import PARAMS, cross_check, parse_remaps, playback_qos
 
 NODE_NAME = "player"
 EXIT_BAD_BAG = 3  #: unreadable bag: missing, not ROS 2, truncated or damaged
-
-_fixed = partial(Param, read_only=True)
-PARAMS = [
-    _fixed("bag_file", "", "the .mcap file to play (required)"),
-    Param("rate", 1.0, "playback rate factor (2.0 = twice as fast); live", "",
-          (0.001, 1000.0)),
-    _fixed("start_offset_s", 0.0, "start this many seconds after the first message", "s",
-           (0.0, 1e9)),
-    Param("loop", False, "play again from the start when the end is reached; live"),
-    _fixed("topics", [], "topics to play; unset/empty = all (subject to topic_regex / "
-           "exclude_regex)"),
-    _fixed("topic_regex", "", "play topics matching this regular expression (re.search)"),
-    _fixed("exclude_regex", "", "do not play topics matching this regular expression"),
-    _fixed("remap", [], "topic renames as '/from:=/to' (recorded name -> published name)"),
-    _fixed("publish_clock", True, "publish bag time on /clock (rosgraph_msgs/Clock)"),
-    _fixed("clock_frequency_hz", 100.0, "rate of /clock messages between bag messages (0 = "
-           "only before each message)", "Hz", (0.0, 10000.0)),
-    _fixed("start_delay_s", 0.0, "wait this long after creating the publishers", "s",
-           (0.0, 3600.0)),
-    _fixed("wait_for_subscribers", 0, "wait until every played topic has at least this many "
-           "subscriptions (and /clock one, with publish_clock)", "", (0, 1000)),
-    _fixed("wait_timeout_s", 10.0, "give up waiting for subscribers after this long (then "
-           "play anyway)", "s", (0.0, 3600.0)),
-    _fixed("qos_depth", 100, "history depth of the publishers", "", (1, 100000)),
-    _fixed("linger_s", 2.0, "at the end, wait up to this long for reliable subscribers to "
-           "acknowledge everything", "s", (0.0, 60.0)),
-]
-
-
-def parse_remaps(items) -> dict:
-    out = {}
-    for item in items:
-        if not item:
-            continue
-        if ":=" not in item:
-            raise ValueError(f"remap entry {item!r} is not '/from:=/to'")
-        src, dst = (s.strip() for s in item.split(":=", 1))
-        if not src.startswith("/") or not dst.startswith("/"):
-            raise ValueError(f"remap entry {item!r}: both names must be absolute")
-        out[src] = dst
-    return out
-
-
-def cross_check(p: dict, _changed: dict) -> str | None:
-    for key in ("topic_regex", "exclude_regex"):
-        try:
-            re.compile(p[key])
-        except re.error as exc:
-            return f"{key} {p[key]!r} is not a regular expression: {exc}"
-    try:
-        parse_remaps(p["remap"])
-    except ValueError as exc:
-        return str(exc)
-    if not p["bag_file"]:
-        return "no bag: set the bag_file parameter (-p bag_file:=FILE.mcap)"
-    return None
-
-
-def playback_qos(profiles: list[dict], depth: int) -> QoSProfile:
-    """rosbag2 Player: the recorded offer if all publishers agreed, else reliable/volatile."""
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
-    if not profiles:
-        return qos
-    keys = ("reliability", "durability", "deadline", "lifespan", "liveliness",
-            "liveliness_lease_duration")
-    first = profiles[0]
-    if any(tuple(str(p[k]) for k in keys) != tuple(str(first[k]) for k in keys)
-           for p in profiles[1:]):
-        return qos
-    rel = {"reliable": ReliabilityPolicy.RELIABLE,
-           "best_effort": ReliabilityPolicy.BEST_EFFORT}.get(first["reliability"])
-    dur = {"volatile": DurabilityPolicy.VOLATILE,
-           "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(first["durability"])
-    live = {"automatic": LivelinessPolicy.AUTOMATIC,
-            "manual_by_topic": LivelinessPolicy.MANUAL_BY_TOPIC}.get(first["liveliness"])
-    if rel is not None:
-        qos.reliability = rel
-    if dur is not None:
-        qos.durability = dur
-    if live is not None:
-        qos.liveliness = live
-    for key in ("deadline", "lifespan", "liveliness_lease_duration"):
-        ns = rb.duration_ns(first[key])
-        if 0 < ns < rb.INFINITE_NS:
-            setattr(qos, key, Duration(nanoseconds=ns))
-    return qos
-
+MIN_LOOP_PERIOD_S = 0.01  #: a looped pass lasts at least this long (wall time)
 
 class Player(NodeBase):
     def __init__(self):
@@ -133,6 +43,10 @@ class Player(NodeBase):
                 self.get_logger().warning(f"not playing {topic}: type {info.type!r} is not "
                                           f"installed here ({exc})")
                 continue
+            if not is_message_class(cls):
+                self.bag.close()
+                raise ConfigError(f"{p['bag_file']}: topic {topic} has type {info.type!r}, "
+                                  "which names no ROS 2 message class")
             out = remaps.get(topic, topic)
             qos = playback_qos(info.offered_qos_profiles, p["qos_depth"])
             self.publishers_[topic] = self.create_publisher(cls, out, qos)
@@ -158,6 +72,7 @@ class Player(NodeBase):
         self.published = 0
         self.passes = 0
         self.bag_time_ns = self.bag.start_time
+        self._clock_ns = -1  # the last /clock published in this pass (it never steps back)
         self._timing = (time.monotonic(), self.bag.start_time, p["rate"])  # wall0, bag0, rate
         self._timing_lock = threading.Lock()  # for the writers; readers take the tuple
         self.diag = Diagnostics(self, hardware_id=str(p["bag_file"]))
@@ -188,11 +103,17 @@ class Player(NodeBase):
             self.stopping.wait(self.params["start_delay_s"])
             self._wait_for_subscribers()
             self.state = "playing"
+            started = time.monotonic()
             while not self.stopping.is_set() and self._play_once():
                 self.passes += 1
                 if not self.params["loop"]:
                     break
-                log.info(f"loop {self.passes} done, starting again")
+                if self.passes == 1:
+                    log.info("end of the bag: looping (passes counted in /diagnostics)")
+                # a bag spanning no time (one message) is played once a loop period, not
+                # as fast as the CPU allows
+                self.stopping.wait(self._loop_period_s() - (time.monotonic() - started))
+                started = time.monotonic()
             if self.stopping.is_set():
                 return
             self.state = "lingering"
@@ -224,11 +145,23 @@ class Player(NodeBase):
                 return
             self.stopping.wait(0.02)
 
+    def _loop_period_s(self) -> float:
+        """Wall time a pass takes at least: one mean message spacing of bag time (1 s for a
+        bag spanning none) over the rate, and never under ``MIN_LOOP_PERIOD_S``."""
+        span_s = (self.bag.end_time - self.bag.start_time) / 1e9
+        n = self.bag.message_count
+        spacing_s = span_s / (n - 1) if span_s > 0 and n > 1 else 1.0
+        return max(spacing_s / self._timing[2], MIN_LOOP_PERIOD_S)
+
     def _publish_clock(self, t_ns: int) -> None:
+        """Bag time on /clock; within a pass it never steps back (a message recorded out of
+        log-time order is played at the clock already reached)."""
+        t_ns = max(int(t_ns), self._clock_ns)
         if self.clock_pub is not None:
             msg = self._clock_msg()
-            msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+            msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
             self.publish(self.clock_pub, msg)
+        self._clock_ns = t_ns
 
     def _play_once(self) -> bool:
         """One pass through the bag; False if stopped."""
@@ -237,6 +170,7 @@ class Player(NodeBase):
         period = 1.0 / p["clock_frequency_hz"] if p["clock_frequency_hz"] > 0 else None
         with self._timing_lock:
             self._timing = (time.monotonic(), bag_t0, self._timing[2])
+        self._clock_ns = -1  # a new pass starts the clock again at the bag's start
         self._publish_clock(bag_t0)
         next_clock = time.monotonic() + (period or 0)
         for topic, log_time, _pub_time, data in self.bag.messages(list(self.publishers_),

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import replacing_text
 from .units import FOOT_M, G
 
 RAO_COLUMNS = (
@@ -246,6 +247,29 @@ def tabulate(tf: TransferFunction, omega, speeds_m_s, headings_deg, name=None) -
                     length_m=tf.length_m)
 
 
+#: RAO table columns that must be > 0 (frequency) or >= 0 (speed, amplitudes)
+_POSITIVE_COLUMNS = ("omega_rad_s",)
+_NON_NEGATIVE_COLUMNS = ("speed_m_s", "heave_amp_m_per_m", "pitch_amp_rad_per_m")
+
+
+def _check_rao_values(path, data, meta: dict) -> None:
+    """Header keys and columns in their physical range; one line naming the file and key."""
+    if "length_m" in meta:
+        try:
+            length = float(meta["length_m"])
+        except ValueError:
+            length = math.nan
+        if not (math.isfinite(length) and length > 0):
+            raise ValueError(f"RAO table {path}: header length_m must be a finite length > 0 m, "
+                             f"not {meta['length_m']!r}")
+    for i, column in enumerate(RAO_COLUMNS):
+        lowest = float(np.min(data[:, i]))
+        if column in _POSITIVE_COLUMNS and lowest <= 0:
+            raise ValueError(f"RAO table {path}: column {column} must be > 0, has {lowest:g}")
+        if column in _NON_NEGATIVE_COLUMNS and lowest < 0:
+            raise ValueError(f"RAO table {path}: column {column} must be >= 0, has {lowest:g}")
+
+
 def read_rao_csv(path) -> RaoTable:
     """Read an RAO table.
 
@@ -283,9 +307,12 @@ def read_rao_csv(path) -> RaoTable:
             rows.append([float(row[c]) for c in RAO_COLUMNS])
         except (TypeError, ValueError):
             raise ValueError(f"RAO table {path}: row {n} has a non-numeric value") from None
+    if not rows:
+        raise ValueError(f"RAO table {path} has a header but no rows")
     data = np.array(rows)
     if not np.all(np.isfinite(data)):
         raise ValueError(f"RAO table {path} contains NaN or infinite values")
+    _check_rao_values(path, data, meta)
     omega, speeds, headings = (np.unique(data[:, i]) for i in range(3))
     shape = (omega.size, speeds.size, headings.size)
     if data.shape[0] != np.prod(shape):
@@ -315,7 +342,7 @@ def write_rao_csv(table: RaoTable, path, comments: dict | None = None) -> None:
     if table.length_m is not None:
         meta["length_m"] = f"{table.length_m:.6g}"
     meta.update(comments or {})
-    with open(path, "w", newline="") as fh:
+    with replacing_text(path, newline="") as fh:
         for key, value in meta.items():
             fh.write(f"# {key}: {value}\n")
         w = csv.writer(fh)

@@ -47,6 +47,9 @@ SIMULATOR_VERSION = "1.0"
 DEFAULT_START_STAMP_NS = 1_767_225_600 * 10**9
 _NOISE_BLOCK = 4096  # samples per independently seeded noise block
 _CHUNK = 2048  # time samples per work array (bounded memory)
+#: samples (duration x rate) of one simulated trial at most: a trial is held in memory whole
+#: (about 250 bytes a sample) before it is written; 5e6 = 5.8 days at 10 Hz, 13.9 h at 100 Hz
+MAX_TRIAL_SAMPLES = 5_000_000
 
 
 @dataclass
@@ -84,6 +87,12 @@ class TrialConfig:
             raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
         if not self.duration_s > 0:
             raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
+        samples = self.duration_s * self.rate_hz
+        if samples > MAX_TRIAL_SAMPLES:
+            raise ValueError(f"a trial of {self.duration_s:g} s at {self.rate_hz:g} Hz is "
+                             f"{samples:.3g} samples, more than the limit of "
+                             f"{MAX_TRIAL_SAMPLES:,} (held in memory): shorten the trial or "
+                             "lower the rate")
         if self.noise_m < 0:
             raise ValueError(f"noise_m must be >= 0, got {self.noise_m}")
         if self.spreading_s < 0:
