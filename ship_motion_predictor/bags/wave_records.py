@@ -73,7 +73,7 @@ def read_spotter_csv(path, highpass_hz: float = 1.0 / 30.0, gap_s: float = 1.0) 
     z = np.asarray(z)
     order = np.argsort(t, kind="stable")
     t, z = t[order], z[order]
-    keep = np.concatenate([[True], np.diff(t) > 0])
+    keep = np.diff(t, prepend=-np.inf) > 0  # (an empty record stays empty)
     counts["duplicate_stamps"] = int((~keep).sum())
     t, z = t[keep], z[keep]
     if t.size < 10:

@@ -48,8 +48,8 @@ DEFAULT_START_STAMP_NS = 1_767_225_600 * 10**9
 _NOISE_BLOCK = 4096  # samples per independently seeded noise block
 _CHUNK = 2048  # time samples per work array (bounded memory)
 #: samples (duration x rate) of one simulated trial at most: a trial is held in memory whole
-#: (about 250 bytes a sample) before it is written; 5e6 = 5.8 days at 10 Hz, 13.9 h at 100 Hz
-MAX_TRIAL_SAMPLES = 5_000_000
+#: (240 bytes a sample, 1.5 GB here) before it is written; 7 days at 10 Hz, 16.8 h at 100 Hz
+MAX_TRIAL_SAMPLES = 7 * 86400 * 10
 
 
 @dataclass
