@@ -51,7 +51,9 @@ def check_target(path) -> Path:
 
 
 def _describe(path: Path, exc: OSError) -> str:
-    return f"cannot write {path}: {exc.strerror or exc} (nothing written)"
+    """One line naming the target (not the temporary file) and the OS error."""
+    reason = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
+    return f"cannot write {path}: {reason} (nothing written)"
 
 
 @contextlib.contextmanager

@@ -5,6 +5,7 @@ import os
 
 import pytest
 
+from ship_motion_predictor.app import batch
 from ship_motion_predictor.app.batch import Progress, expand_bags, run_many, summary_table
 
 
@@ -67,3 +68,31 @@ def test_cli_evaluates_a_glob_of_bags_in_parallel(tmp_path):
                            str(tmp_path / "missing.mcap")], capture_output=True, text=True)
     assert proc.returncode == 2 and "1 of 2 bags failed" in proc.stderr.splitlines()[-1]
     assert "missing.mcap  error:" in proc.stdout
+
+
+def test_jobs_capped_at_the_cpus(tmp_path, monkeypatch, capsys):
+    """--jobs 256 on 40 bags would start 40 processes, each holding a whole bag: capped at
+    the CPUs available, and said so."""
+    import argparse
+
+    bags = []
+    for i in range(40):
+        bags.append(tmp_path / f"b{i:02d}.mcap")
+        bags[-1].write_bytes(b"")
+    asked = {}
+
+    def fake_run_many(worker, paths, jobs, progress=None):
+        asked["jobs"] = jobs
+        return [batch.BagOutcome(p, {"horizons_s": [0.0], "relative_rms_error": [0.1]}, None,
+                                 0.0) for p in paths]
+
+    monkeypatch.setattr(batch, "run_many", fake_run_many)
+    args = argparse.Namespace(bag=[str(tmp_path / "*.mcap")], jobs=256, json=True, plot=None)
+    assert batch.evaluate_many(args, lambda a, p: {})
+    cpus = batch.default_jobs()
+    assert asked["jobs"] == cpus <= (os.cpu_count() or 1)
+    err = capsys.readouterr().err
+    assert f"--jobs 256: capped at {cpus}" in err
+    args.jobs = 1
+    batch.evaluate_many(args, lambda a, p: {})
+    assert asked["jobs"] == 1 and "capped" not in capsys.readouterr().err

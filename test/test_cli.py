@@ -149,3 +149,20 @@ def test_rao_convert_mss(tmp_path):
     table = read_rao_csv(out)
     assert table.length_m == pytest.approx(175.0)
     assert table.heading_deg[0] == 0.0 and table.heading_deg[-1] == 90.0
+
+
+def _strict(text):
+    """json.loads that refuses NaN and Infinity (not JSON)."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_is_strict_nan_becomes_null(short_trial):
+    """Nothing scored (--score-from-s past the end): the figures are null, never NaN."""
+    res = _strict(run("evaluate", short_trial, "--json", "--horizons", "0,2",
+                      "--score-from-s", "1e9").stdout)
+    assert res["relative_rms_error"] == [None, None] and res["samples"] == [0, 0]
+    waves = _strict(run("evaluate-waves", short_trial, "--json", "--horizons", "2",
+                        "--score-from-s", "1e9").stdout)
+    assert waves["relative_rms_error"] == [None]

@@ -357,6 +357,42 @@ def test_disk_full_mid_chunk(tmp_path, monkeypatch):
     assert path.stat().st_size <= capacity
 
 
+def test_recorder_file_must_be_a_regular_file(tmp_path):
+    """The recorder writes its bag in place (a crash leaves a recoverable file), so it cannot
+    go through a temporary file: a symlink, FIFO or device there is refused instead."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (tmp_path / "link.mcap").symlink_to(victim)
+    os.mkfifo(tmp_path / "fifo.mcap")
+    reader = os.open(tmp_path / "fifo.mcap", os.O_RDONLY | os.O_NONBLOCK)  # else open blocks
+    try:
+        for name, kind in (("link.mcap", "symbolic link"), ("fifo.mcap", "FIFO")):
+            with pytest.raises(rb.BagError, match=f"refusing to write .*{kind}"):
+                rb.Rosbag2McapWriter(tmp_path / name)
+        assert os.read(reader, 100) == b""
+    finally:
+        os.close(reader)
+    assert victim.read_text() == "keep me"
+    assert (tmp_path / "link.mcap").is_symlink()
+
+
+def test_close_error_is_reported(tmp_path, monkeypatch):
+    """A write error reported only at close (EIO, NFS) is not taken for success."""
+    w = rb.Rosbag2McapWriter(tmp_path / "eio.mcap", compression="", fsync=False)
+    w.add_topic("/blob", "std_msgs/msg/UInt8MultiArray")
+    w.write("/blob", b"x" * 10, T0)
+    real_close, fd = os.close, w.fileno()
+
+    def close(n):
+        real_close(n)
+        if n == fd:
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(os, "close", close)
+    with pytest.raises(rb.BagWriteError, match="closing failed: Input/output error"):
+        w.close()
+
+
 def test_rotation_by_size_and_duration(tmp_path):
     clock = FakeClock()
     walls = iter(range(1_700_000_000, 1_700_001_000))

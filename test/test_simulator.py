@@ -258,6 +258,10 @@ def test_refusals():
         SeaTrial(TrialConfig(spectrum="neumann"))
     with pytest.raises(ValueError, match="unknown ship"):
         SeaTrial(TrialConfig(ship="nimitz"))
+    # duration x rate checked before anything is allocated: a week at 1 kHz is 6e8 samples
+    with pytest.raises(ValueError, match="more than the limit of 6,048,000"):
+        TrialConfig(duration_s=7 * 86400.0, rate_hz=1000.0).validate()
+    TrialConfig(duration_s=7 * 86400.0, rate_hz=10.0).validate()  # a week at 10 Hz: allowed
 
 
 def test_explicit_transfer_function_and_probe():

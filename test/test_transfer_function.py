@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.physics.transfer_function import (
-    OutOfTableError, forrestal, load_transfer_function, read_rao_csv, tabulate, write_rao_csv)
+    RAO_COLUMNS, OutOfTableError, forrestal, load_transfer_function, read_rao_csv, tabulate,
+    write_rao_csv)
 
 G = 9.80665
 
@@ -60,6 +61,31 @@ def test_rao_table_errors(tmp_path):
         read_rao_csv(bad)
     with pytest.raises(ValueError, match="unknown ship"):
         load_transfer_function("nimitz")
+
+
+@pytest.mark.parametrize("header, row, message", [
+    ("# length_m: nan", "", "header length_m must be a finite length > 0 m, not 'nan'"),
+    ("# length_m: -175", "", "header length_m must be a finite length > 0 m, not '-175'"),
+    ("# length_m: inf", "", "length_m"),
+    ("# length_m: 0", "", "length_m"),
+    ("# length_m: ten", "", "length_m"),
+    ("", "-0.3,0,0,1,0,0.001,0\n", "omega_rad_s must be > 0"),
+    ("", "0.9,-5,0,1,0,0.001,0\n", "speed_m_s must be >= 0"),
+    ("", "0.9,0,0,-1,0,0.001,0\n", "heave_amp_m_per_m must be >= 0"),
+    ("", "", None),
+])
+def test_rao_header_and_values_checked(tmp_path, header, row, message):
+    """The header's length_m (it sets the default probe position: L/2 + 50 ft) is checked
+    like the columns: finite and > 0, else one line naming the file and the key."""
+    path = tmp_path / "table.csv"
+    path.write_text(f"{header}\n" + ",".join(RAO_COLUMNS) + "\n"
+                    "0.3,0,0,1,0,0.001,-1.5\n0.6,0,0,0.9,0,0.004,-1.6\n" + row)
+    if message is None:
+        assert read_rao_csv(path).length_m is None
+        return
+    with pytest.raises(ValueError, match="table.csv") as exc:
+        read_rao_csv(path)
+    assert message in str(exc.value) and len(str(exc.value).splitlines()) == 1
 
 
 def test_box_ship_with_forrestal_particulars_is_forrestal():

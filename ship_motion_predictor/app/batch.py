@@ -48,14 +48,14 @@ def default_jobs() -> int:
                else os.cpu_count() or 1)
 
 
-def capped_jobs(asked: int | None, stream=sys.stderr) -> int:
+def capped_jobs(asked: int | None, stream=None) -> int:
     """``--jobs``: at most one process per CPU (more only adds memory: a process per bag holds
     its whole bag); said on ``stream`` when capped.  None: one per CPU."""
     cpus = default_jobs()
     if asked is None:
         return cpus
     if asked > cpus:
-        stream.write(f"--jobs {asked}: capped at {cpus}, the CPUs available\n")
+        (stream or sys.stderr).write(f"--jobs {asked}: capped at {cpus}, the CPUs available\n")
         return cpus
     return int(asked)
 

@@ -250,9 +250,24 @@ COMMANDS = {"simulate": cmd_simulate, "evaluate": cmd_evaluate,
             "import-waves": cmd_import_waves, "rao": cmd_rao, "bag": cmd_bag, "demo": cmd_demo}
 
 
+#: the output flags of each command: checked before any work (a symlink, FIFO or device is
+#: refused at once, not after a long simulation)
+OUTPUTS = ("out", "csv", "plot")
+
+
+def check_outputs(args) -> None:
+    from ..files import check_target
+
+    for name in OUTPUTS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value:
+            check_target(value)
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
+        check_outputs(args)
         COMMANDS[args.command](args)
     except (CliError, ValueError, LookupError, OSError, RuntimeError, ArithmeticError) as exc:
         print(f"ship-motion-predictor {args.command}: error: {exc}", file=sys.stderr)

@@ -109,7 +109,8 @@ class Player(NodeBase):
                 if not self.params["loop"]:
                     break
                 if self.passes == 1:
-                    log.info("end of the bag: looping (passes counted in /diagnostics)")
+                    log.info("loop 1 done, starting again (further passes are counted in "
+                             "/diagnostics, not logged)")
                 # a bag spanning no time (one message) is played once a loop period, not
                 # as fast as the CPU allows
                 self.stopping.wait(self._loop_period_s() - (time.monotonic() - started))
