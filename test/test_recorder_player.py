@@ -316,3 +316,68 @@ def test_unreadable_bags_and_bad_parameters_fail_clearly(start_node, tmp_path):
     for key, (_args, code, text) in cases.items():
         assert procs[key].proc.wait(30) == code, (key, log(procs[key]))
         assert text in log(procs[key]), (key, log(procs[key]))
+
+
+def _cpu_s(pid) -> float:
+    """User + system CPU seconds of process ``pid`` so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_loop_of_a_one_message_bag_is_paced(start_node, ros_node, tmp_path):
+    """A bag spanning no time looped: one pass a second (not as fast as the CPU allows) and
+    one log line, not one a pass."""
+    from std_msgs.msg import Float64
+
+    bag = tmp_path / "one.mcap"
+    w = rb.Rosbag2McapWriter(bag)
+    w.add_topic("/one", "std_msgs/msg/Float64", [rb.qos_profile(reliability="reliable")])
+    w.write("/one", rm.encoder("std_msgs/msg/Float64")({"data": 1.5}), T0)
+    w.close()
+    got = []
+    ros_node.create_subscription(Float64, "/one", got.append, 100)
+    player = start_node("player", "--ros-args", "-p", f"bag_file:={bag}", "-p", "loop:=true",
+                        "-p", "wait_for_subscribers:=1", "-p", "wait_timeout_s:=20.0")
+    assert wait_until(lambda: len(got) >= 1, 30), log(player)
+    cpu0, t0, n0 = _cpu_s(player.proc.pid), time.monotonic(), len(got)
+    time.sleep(3.0)
+    cpu = (_cpu_s(player.proc.pid) - cpu0) / (time.monotonic() - t0)
+    passes = len(got) - n0
+    assert player.stop(signal.SIGTERM) == 0, log(player)
+    assert cpu < 0.25, f"{cpu:.0%} of a core"
+    assert 1 <= passes <= 6, passes                    # about one a second
+    assert log(player).count("loop") <= 1, log(player)
+
+
+def test_type_naming_no_message_class_is_a_clear_error(start_node, tmp_path):
+    bag = tmp_path / "odd_type.mcap"
+    w = rb.Rosbag2McapWriter(bag)
+    w.add_topic("/odd", "os/path/join", definition="", type_description_hash="")
+    w.write("/odd", b"\0\1\0\0", T0)
+    w.close()
+    player = start_node("player", "--ros-args", "-p", f"bag_file:={bag}")
+    assert player.proc.wait(30) == 2, log(player)
+    out = log(player)
+    assert "names no ROS 2 message class" in out and "Traceback" not in out, out
+
+
+def test_clock_never_steps_back_at_rate_50(start_node, ros_node):
+    """A shipped bag (it holds the recording's own /clock) played at rate 50: the /clock
+    seen is monotonic (the recorded one is not replayed over the bag time)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    seen = []
+    ros_node.create_subscription(
+        Clock, "/clock", lambda m: seen.append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    bag = Path(__file__).resolve().parents[1] / "bags" / "carrier_ss5_20kn_head.mcap"
+    player = start_node("player", "--ros-args", "-p", f"bag_file:={bag}", "-p", "rate:=50.0",
+                        "-p", "start_offset_s:=600.0", "-p", "wait_for_subscribers:=1",
+                        "-p", "topics:=[/clock,/wave_height,/ship/imu]",
+                        "-p", "wait_timeout_s:=20.0")
+    assert player.proc.wait(60) == 0, log(player)
+    time.sleep(0.5)
+    steps = np.diff(np.array(seen, dtype=np.int64))
+    assert len(seen) > 100, len(seen)
+    assert steps.min() >= 0, f"/clock stepped back {-steps.min() / 1e6:.1f} ms"

@@ -47,6 +47,7 @@ class DisplayServer:
         self._log = log or logging.getLogger(__name__).warning
         self.refused = 0  #: connections closed because the cap was reached
         self._at_cap = False
+        self._handed_out = 0
         self._server: asyncio.AbstractServer | None = None
         self.host, self.port, self.rate_hz = host, int(port), float(rate_hz)
         self._clients: set[web.WebSocketResponse] = set()
@@ -108,8 +109,7 @@ class DisplayServer:
         app.router.add_get("/ws", self._websocket)
         app.router.add_get("/snapshot.json", self._snapshot_json)
         app.router.add_static("/static/", STATIC_DIR, show_index=False)
-        self._runner = web.AppRunner(app, access_log=None,
-                                     handler_args={"keepalive_timeout": HEADER_TIMEOUT_S})
+        self._runner = web.AppRunner(app, access_log=None, keepalive_timeout=HEADER_TIMEOUT_S)
         await self._runner.setup()
         self._server = await asyncio.get_running_loop().create_server(
             self._accept, self.host, self.port, reuse_address=True)
@@ -120,7 +120,11 @@ class DisplayServer:
     def _accept(self) -> asyncio.Protocol:
         """The protocol of a new connection: aiohttp's, or :class:`_Refused` over the cap."""
         server = self._runner.server
-        open_now = len(server.connections)
+        # asyncio accepts a backlog at once and calls this for each before any connection is
+        # made (and counted by aiohttp): the ones handed out since the loop last ran count too
+        if not self._handed_out:
+            asyncio.get_running_loop().call_soon(self._reset_handed_out)
+        open_now = len(server.connections) + self._handed_out
         if open_now >= MAX_CONNECTIONS:
             self.refused += 1
             if not self._at_cap:
@@ -132,7 +136,11 @@ class DisplayServer:
             self._at_cap = False
             self._log(f"LSO display: accepting connections again ({self.refused} refused "
                       "so far)")
+        self._handed_out += 1
         return server()
+
+    def _reset_handed_out(self) -> None:
+        self._handed_out = 0
 
     async def _shutdown(self) -> None:
         self._pusher.cancel()

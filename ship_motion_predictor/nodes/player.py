@@ -48,6 +48,12 @@ class Player(NodeBase):
                 raise ConfigError(f"{p['bag_file']}: topic {topic} has type {info.type!r}, "
                                   "which names no ROS 2 message class")
             out = remaps.get(topic, topic)
+            if out == "/clock" and p["publish_clock"]:
+                # the recorded clock (wall or sim time of the recording) would interleave with
+                # the bag time published here and step back by the recording's latencies
+                self.get_logger().info(f"not playing {topic}: /clock carries bag time "
+                                       "(publish_clock)")
+                continue
             qos = playback_qos(info.offered_qos_profiles, p["qos_depth"])
             self.publishers_[topic] = self.create_publisher(cls, out, qos)
             self.get_logger().info(
