@@ -89,9 +89,8 @@ def replacing(path):
 def replacing_text(path, newline: str | None = None):
     """``with replacing_text(path) as fh:`` a text file written through :func:`replacing`;
     its close (where buffered writes fail on a full disk) is checked inside."""
-    with replacing(path) as tmp:
-        with open(tmp, "w", newline=newline) as fh:
-            yield fh
+    with replacing(path) as tmp, open(tmp, "w", newline=newline) as fh:
+        yield fh
 
 
 def _sync(tmp: Path) -> None:

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("aiohttp")
 
-from ship_motion_predictor.display import server as display_server  # noqa: E402
+from ship_motion_predictor.display import server as display_server
 
 
 @pytest.fixture
@@ -47,7 +47,7 @@ def closed_by_server(s, within_s):
         return s.recv(100) == b""
     except ConnectionResetError:
         return True
-    except socket.timeout:
+    except TimeoutError:
         return False
 
 

@@ -9,8 +9,7 @@ import pytest
 from ship_motion_predictor import files
 from ship_motion_predictor.bags import writer as bag_writer
 from ship_motion_predictor.bags.trial_bags import write_trial
-from ship_motion_predictor.physics.transfer_function import (RaoTable, read_rao_csv,
-                                                             write_rao_csv)
+from ship_motion_predictor.physics.transfer_function import RaoTable, read_rao_csv, write_rao_csv
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
 
 
@@ -50,10 +49,9 @@ def test_replacing_writes_whole_file_or_keeps_the_old_one(tmp_path):
         fh.write("new")
     assert out.read_text() == "new"
     assert os.stat(out).st_mode & 0o777 == 0o644 & ~_umask()
-    with pytest.raises(KeyError):
-        with files.replacing(out) as tmp:
-            tmp.write_text("half")
-            raise KeyError("writer failed")
+    with pytest.raises(KeyError), files.replacing(out) as tmp:
+        tmp.write_text("half")
+        raise KeyError("writer failed")
     assert out.read_text() == "new"
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
 
