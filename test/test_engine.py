@@ -176,7 +176,7 @@ def test_step_time(kernel, capsys):
 
 
 def test_one_wave_stamp_a_day_ahead_does_not_stall_the_engine():
-    """Issue 11: one /wave_height sample stamped a day ahead used to keep it refilling."""
+    """One /wave_height sample stamped a day ahead used to keep it refilling."""
     from ship_motion_predictor.engine.engine import StreamingPredictor
     from ship_motion_predictor.physics.kernel import pitch_kernel
     from ship_motion_predictor.physics.transfer_function import forrestal
