@@ -59,7 +59,7 @@ def run_condition(c, duration, seed):
         z = []
         stamps, traj, _, valid, _ = common.run_engine(
             trial, setup, method.split("+")[0], online_pitch=method == "adaptive", config=cfg,
-            on_prediction=lambda p: z.append(p.heave_trajectory_m))
+            on_prediction=lambda p, z=z: z.append(p.heave_trajectory_m))
         for out, target, pred in ((res, pitch, traj), (res_z, heave, np.array(z))):
             out[method] = score(stamps, pred, valid, HORIZONS, t, target, cfg, float(t[0]),
                                 instants_from_s=float(t[split]))["relative_rms_error"]

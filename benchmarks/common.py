@@ -32,15 +32,15 @@ from numpy.lib.stride_tricks import sliding_window_view
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from docs_page import DOCS_DIR, Report, md_table  # noqa: E402,F401
+
 from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
-from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
-from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
 from ship_motion_predictor.engine.wave_forecast import build_state_space, burg  # noqa: E402
+from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES  # noqa: E402
-
-from docs_page import DOCS_DIR, Report, md_table  # noqa: E402,F401
+from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
 
 DEFAULT_CONDITION = {"sea_state": 6, "speed_kn": 20.0, "heading_deg": 0.0, "spreading": 0.0,
                      "noise_m": 0.05}

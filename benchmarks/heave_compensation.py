@@ -19,11 +19,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import common  # noqa: E402
 
-from ship_motion_predictor.sensor.heave_compensation import (  # noqa: E402
-    HeaveCompensator, HeaveFilter)
+from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
+from ship_motion_predictor.sensor.heave_compensation import HeaveCompensator, HeaveFilter  # noqa: E402
 from ship_motion_predictor.sim.kinematic_mount import KinematicMount  # noqa: E402
 from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig  # noqa: E402
-from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
 
 ABOUT = """The bow wave probe's heave compensation: the wave elevation is the mount's height (from
 the mount IMU's specific force, high-passed) minus the measured range.  Shown: the

@@ -39,6 +39,7 @@ import math
 import os
 import sys
 import tempfile
+
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -46,12 +47,20 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
-from ship_motion_predictor.app.window_evaluation import (WindowCalls, bag_actual_motion,  # noqa: E402
-                                                         score_calls, window_result)
+from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
+    WindowCalls,
+    bag_actual_motion,
+    score_calls,
+    window_result,
+)
 from ship_motion_predictor.bags import trial_bags as bag_io  # noqa: E402
 from ship_motion_predictor.deck.deck_points import DeckTrajectory  # noqa: E402
-from ship_motion_predictor.deck.landing_window import (DEFAULT_TRUST_THRESHOLD,  # noqa: E402
-                                                       TRUSTED, WindowSettings, assess)
+from ship_motion_predictor.deck.landing_window import (  # noqa: E402
+    DEFAULT_TRUST_THRESHOLD,
+    TRUSTED,
+    WindowSettings,
+    assess,
+)
 from ship_motion_predictor.deck.scoring import Calls  # noqa: E402
 from ship_motion_predictor.engine.config import METHODS, StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402

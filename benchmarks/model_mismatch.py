@@ -40,16 +40,18 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import score  # noqa: E402
+from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
+from ship_motion_predictor.engine.engine import StreamingPredictor  # noqa: E402
 from ship_motion_predictor.engine.wave_forecast import build_state_space, burg  # noqa: E402
 from ship_motion_predictor.physics.kernel import pitch_kernel  # noqa: E402
 from ship_motion_predictor.physics.mss_rao import convert_mss  # noqa: E402
 from ship_motion_predictor.physics.transfer_function import (  # noqa: E402
-    TransferFunction, closed_form_ship, forrestal)
+    TransferFunction,
+    closed_form_ship,
+    forrestal,
+)
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES  # noqa: E402
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
-
-from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
-from ship_motion_predictor.engine.engine import StreamingPredictor  # noqa: E402
 
 HORIZONS = [0.0, 1.0, 3.0, 6.0, 9.0, 12.0]
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")

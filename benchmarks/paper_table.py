@@ -23,8 +23,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import common  # noqa: E402
 
-from ship_motion_predictor.bags import trial_bags as bag_io  # noqa: E402
 from ship_motion_predictor.app.evaluation import evaluate_bag  # noqa: E402
+from ship_motion_predictor.bags import trial_bags as bag_io  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.sim.simulator import simulate  # noqa: E402
 

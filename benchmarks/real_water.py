@@ -36,10 +36,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import common  # noqa: E402
 
+from ship_motion_predictor.bags.wave_records import read_spotter_csv  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.engine import StreamingPredictor  # noqa: E402
 from ship_motion_predictor.engine.wave_forecast import WaveForecastConfig, build_state_space  # noqa
-from ship_motion_predictor.bags.wave_records import read_spotter_csv  # noqa: E402
 
 DEFAULT_CSV = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data",
                            "spotter1945_clallam_bay_2021_FLT.csv.xz")

@@ -124,9 +124,9 @@ def _stop(proc):
 
 def prepare(bag: Path) -> dict:
     """Samples the player will send and the offline engine's predictions on them."""
-    from ship_motion_predictor.bags import trial_bags as bag_io
-    from ship_motion_predictor.bags import rosbag2 as rb
     from ship_motion_predictor.app.evaluation import run_stream
+    from ship_motion_predictor.bags import rosbag2 as rb
+    from ship_motion_predictor.bags import trial_bags as bag_io
     from ship_motion_predictor.engine.config import StreamingConfig
     from ship_motion_predictor.engine.input_gate import snap_to_grid
     from ship_motion_predictor.engine.setup import EngineSetup, make_engine

@@ -278,8 +278,8 @@ def evaluate_file(path: Path) -> dict:
            "topics": {t["name"]: (t["type"], t["message_count"]) for t in info["topics"]}}
     hz = ",".join(f"{h:g}" for h in EVAL_HORIZONS_S)
     if "/ship/imu" in out["topics"]:
-        from ship_motion_predictor.bags import trial_bags as bag_io
         from ship_motion_predictor.app.evaluation import score_recorded_predictions
+        from ship_motion_predictor.bags import trial_bags as bag_io
 
         for m in METHODS:
             r = _cli_json(["evaluate", str(path), "--method", m, "--horizons", hz, "--json"])

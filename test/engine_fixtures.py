@@ -3,7 +3,10 @@
 import numpy as np
 
 from ship_motion_predictor.physics import transfer_function as tfm
-from ship_motion_predictor.physics.encounter_frequency import encounter_frequency, transport_wavenumber
+from ship_motion_predictor.physics.encounter_frequency import (
+    encounter_frequency,
+    transport_wavenumber,
+)
 from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.units import knots_to_m_s
 

@@ -51,7 +51,7 @@ class LossyUdpRelay:
         while not self._stop.is_set():
             try:
                 data, _ = self._rx.recvfrom(65535)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return

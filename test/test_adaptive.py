@@ -10,17 +10,20 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from engine_fixtures import ScaledPitch
 from numpy.lib.stride_tricks import sliding_window_view
 
 from ship_motion_predictor.engine.adaptive import AdaptiveConfig, AdaptiveCorrection
-from ship_motion_predictor.engine.adaptive_regressors import (GridRing, hat_basis,
-                                                              interpolation_rows, kernel_rows,
-                                                              pitch_bank)
+from ship_motion_predictor.engine.adaptive_regressors import (
+    GridRing,
+    hat_basis,
+    interpolation_rows,
+    kernel_rows,
+    pitch_bank,
+)
 from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.transfer_function import forrestal
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
-
-from engine_fixtures import ScaledPitch
 
 DT, N, N_H, N_F = 0.1, 360, 121, 120
 GAIN = 0.85 * np.exp(0.25j)

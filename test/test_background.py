@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from engine_fixtures import _run_with_pitch, _sea, forrestal_kernel
+
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
 
@@ -39,7 +39,8 @@ def test_threaded_runner_gives_bit_identical_predictions(kernel):
     for ti, ei in zip(t, eta):
         eng.push(ti, ei)  # never released
     runner.shutdown()
-    assert eng.counters["background_waits"] == eng.counters["background_jobs"] - len(eng.schedule.pending)
+    assert (eng.counters["background_waits"]
+            == eng.counters["background_jobs"] - len(eng.schedule.pending))
     assert ref.counters["background_waits"] == 0
 
 
@@ -50,7 +51,8 @@ def test_background_results_applied_exactly_d_grid_samples_later(kernel):
 
     class Recording(SynchronousRunner):
         def submit(self, fn, job):
-            submitted.append((eng.schedule.seq, job.fit is not None, job.stats_n > 0, job.spike_n > 0))
+            submitted.append((eng.schedule.seq, job.fit is not None, job.stats_n > 0,
+                              job.spike_n > 0))
             return super().submit(fn, job)
 
     cfg = StreamingConfig(method="hybrid", background_delay_s=1.5)
@@ -70,7 +72,8 @@ def test_background_results_applied_exactly_d_grid_samples_later(kernel):
     assert installed[0] == 360 and stats_at[0] == 360  # the first fit/statistics: inline
     assert fits == [360 + 200 * i for i in range(1, len(fits) + 1)]
     assert installed[1:] == [s + 15 for s in fits if s + 15 <= eng.schedule.seq]
-    assert stats_at[1:] == [s + 15 for s, _, st, _ in submitted if st and s + 15 <= eng.schedule.seq]
+    seq = eng.schedule.seq
+    assert stats_at[1:] == [s + 15 for s, _, st, _ in submitted if st and s + 15 <= seq]
     assert spike_at == [s + 15 for s, _, _, sp in submitted if sp and s + 15 <= eng.schedule.seq]
     assert spike_at[0] == 300 + 15  # spike_min_s of clean data, then D
     # the derived matrices came with the jobs: computed inline only for the first model

@@ -134,7 +134,7 @@ def test_mcap_reads_every_file_and_our_info_agrees(path):
         assert reader.get_header().profile == "ros2"
         stats = summary.statistics
         assert stats.message_count == info["message_count"]
-        for cid, ch in summary.channels.items():
+        for _cid, ch in summary.channels.items():
             assert ch.message_encoding == "cdr"
             assert summary.schemas[ch.schema_id].encoding == "ros2msg"
             assert rb.parse_qos_yaml(ch.metadata["offered_qos_profiles"])

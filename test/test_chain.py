@@ -25,19 +25,16 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402,F401
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
-
-from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
+from test_predictor_node import pitch_of, stamp_of, wait_until  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import evaluate, stream_predictions  # noqa: E402
-from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
-from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
-from ship_motion_predictor.sim.simulator import (DEFAULT_START_STAMP_NS, TrialConfig,  # noqa: E402
-                                             simulate)
 from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig  # noqa: E402
-from ship_motion_predictor.physics.transfer_function import forrestal  # noqa: E402
-
-from test_predictor_node import pitch_of, stamp_of, wait_until  # noqa: E402
+from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
 from ship_motion_predictor.nodes.predictor import imu_pitch  # noqa: E402
+from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
+from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
+from ship_motion_predictor.physics.transfer_function import forrestal  # noqa: E402
+from ship_motion_predictor.sim.simulator import DEFAULT_START_STAMP_NS, TrialConfig, simulate  # noqa: E402
 
 T0 = DEFAULT_START_STAMP_NS * 1e-9
 H = 6.0

@@ -17,13 +17,12 @@ import time
 import tty
 
 import pytest
-
 from conftest import executable
 
 rclpy = pytest.importorskip("rclpy")
 
-from test_predictor_node import RosProbe  # noqa: E402
 from nmea_range_source import dbt as nmea_dbt  # noqa: E402
+from test_predictor_node import RosProbe  # noqa: E402
 from test_wave_sensor_node import free_udp_port  # noqa: E402
 
 REPEATS = int(os.environ.get("SMP_STOP_REPEATS", "3"))
@@ -140,6 +139,7 @@ def _uint_job(ros, rate):
 
 def _deck_job(ros, rate):
     """The deck contract (/deck_motion_trajectory + /landing_window) at ``rate``."""
+    import numpy as np
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
@@ -147,8 +147,6 @@ def _deck_job(ros, rate):
     from ship_motion_predictor.deck.deck_points import JOINT_NAMES, DeckTrajectory
     from ship_motion_predictor.deck.landing_window import LandingWindow
     from ship_motion_predictor.nodes.deck_messages import trajectory_message, window_message
-
-    import numpy as np
 
     rel = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     pub_traj = ros.node.create_publisher(JointTrajectory, "/deck_motion_trajectory", rel)

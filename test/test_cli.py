@@ -8,11 +8,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import DATA
 
 from ship_motion_predictor.engine.config import DEFAULT_METHOD
 from ship_motion_predictor.nodes.predictor_params import PARAMS
-
-from conftest import DATA
 
 CLI = [str(Path(sys.prefix) / "bin" / "ship-motion-predictor")]
 

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import DATA, REPO
 
 CLI = str(Path(sys.prefix) / "bin" / "ship-motion-predictor")

@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
 from ops_tools import Process, copy_sources, sourced_env
 
@@ -113,8 +112,8 @@ def test_install_tree_is_what_ros2_run_needs(workspace):
 def test_nodes_from_install_predict_and_stop_cleanly(workspace, tmp_path):
     """sea_simulator -> predictor, both started from install/: predictions arrive, SIGINT
     stops the predictor with exit 0, the simulator ends its trial with exit 0."""
-    from test_predictor_node import RosProbe, wait_until
     from geometry_msgs.msg import PoseWithCovarianceStamped
+    from test_predictor_node import RosProbe, wait_until
 
     marker = tmp_path / "imports.txt"
     env = dict(workspace["env"], SMP_IMPORT_MARKER=str(marker), PYTHONUNBUFFERED="1")

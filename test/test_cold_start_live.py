@@ -13,10 +13,8 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
-from sensor_msgs.msg import Imu  # noqa: E402
-
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-
+from sensor_msgs.msg import Imu  # noqa: E402
 from test_predictor_node import pitch_of, wait_until  # noqa: E402
 
 from ship_motion_predictor.sensor.heave_compensation import COLD_START_S  # noqa: E402
@@ -31,8 +29,8 @@ def _ns(m) -> tuple[int, float]:
 
 def test_default_mount_is_where_the_simulator_puts_it():
     import yaml
-
     from conftest import REPO
+
     from ship_motion_predictor.nodes.wave_sensor_params import DEFAULT_MOUNT_X_M
     from ship_motion_predictor.sim.simulator import SeaTrial
 
@@ -125,7 +123,8 @@ def test_first_predicted_pitch_within_45_s_of_a_cold_start(start_node, probe):
     rms = math.sqrt(float(np.mean(err ** 2)))
     print(f"first 30 s of predictions: rms error {math.degrees(rms):.3f} deg, rms stated std "
           f"{math.degrees(math.sqrt(np.mean(std ** 2))):.3f} deg, rms pitch "
-          f"{math.degrees(pitch_rms):.3f} deg, {np.mean(np.abs(err) <= 2 * std):.2f} inside 2 sigma")
+          f"{math.degrees(pitch_rms):.3f} deg, "
+          f"{np.mean(np.abs(err) <= 2 * std):.2f} inside 2 sigma")
     assert rms < 0.8 * pitch_rms  # a forecast, not noise
     assert np.mean(np.abs(err) <= 2 * std) > 0.7  # the stated std is not overconfident
     for node in reversed(nodes):

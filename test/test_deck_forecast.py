@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from engine_fixtures import _push_all, _sea, forrestal_kernel
+
 from ship_motion_predictor.deck.deck_points import JOINT_NAMES, RAMP, TOUCHDOWN
 from ship_motion_predictor.deck.forecast import WindowCaller, deck_forecast, motion_forecast
 from ship_motion_predictor.deck.landing_window import RED, WindowSettings, assess

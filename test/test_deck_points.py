@@ -6,9 +6,21 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.deck.deck_points import (
-    DEFAULT_POINTS, FORRESTAL_LENGTH_M, GLIDE_SLOPE_RAD, JOINT_NAMES, RAMP, RAMP_TO_TOUCHDOWN_M,
-    TOUCHDOWN, DeckPoint, JointCovariance, MotionForecast, deck_trajectory, grid_derivative,
-    mean_frequency, point_motion)
+    DEFAULT_POINTS,
+    FORRESTAL_LENGTH_M,
+    GLIDE_SLOPE_RAD,
+    JOINT_NAMES,
+    RAMP,
+    RAMP_TO_TOUCHDOWN_M,
+    TOUCHDOWN,
+    DeckPoint,
+    JointCovariance,
+    MotionForecast,
+    deck_trajectory,
+    grid_derivative,
+    mean_frequency,
+    point_motion,
+)
 from ship_motion_predictor.physics.units import FOOT_M
 
 DT = 0.1

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from engine_fixtures import ScaledPitch
 
 from ship_motion_predictor.engine.background import ThreadedRunner
 from ship_motion_predictor.engine.config import StreamingConfig
@@ -18,8 +19,6 @@ from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.transfer_function import forrestal
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
-
-from engine_fixtures import ScaledPitch
 
 GAIN = 0.85 * np.exp(0.25j)
 HORIZONS = (0.0, 3.0, 6.0, 9.0)
@@ -105,7 +104,8 @@ def test_std_stays_calibrated(mismatch):
         i = int(h * 10)
         r = rows[(rows + i < y.size) & np.isfinite(a_traj[rows, i])]
         z = np.abs(a_traj[r, i] - y[r + i]) / a_std[r, i]
-        assert 0.58 <= np.mean(z <= 1) <= 0.78 and 0.92 <= np.mean(z <= 2) <= 0.99, (h, np.mean(z <= 1))
+        assert 0.58 <= np.mean(z <= 1) <= 0.78 and 0.92 <= np.mean(z <= 2) <= 0.99, \
+            (h, np.mean(z <= 1))
 
 
 def test_bad_motion_data_does_not_wreck_the_model(mismatch):

@@ -5,8 +5,8 @@ import os
 
 import numpy as np
 import pytest
-
 from engine_fixtures import _sea, forrestal_kernel
+
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
 from ship_motion_predictor.engine.replay import RawHistory, replay

@@ -3,12 +3,19 @@
 import numpy as np
 import pytest
 
-from ship_motion_predictor.physics import transfer_function as tfm
-from ship_motion_predictor.physics.encounter_frequency import encounter_frequency, transport_wavenumber
-from ship_motion_predictor.app.evaluation import (batch_predictions, evaluate,
-                                              evaluate_wave_forecast, stream_predictions)
-from ship_motion_predictor.physics.kernel import pitch_kernel
+from ship_motion_predictor.app.evaluation import (
+    batch_predictions,
+    evaluate,
+    evaluate_wave_forecast,
+    stream_predictions,
+)
 from ship_motion_predictor.engine.config import StreamingConfig
+from ship_motion_predictor.physics import transfer_function as tfm
+from ship_motion_predictor.physics.encounter_frequency import (
+    encounter_frequency,
+    transport_wavenumber,
+)
+from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.units import knots_to_m_s
 
 DT = 0.1

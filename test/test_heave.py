@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-
 from engine_fixtures import DT, _push_all, _sea, forrestal_kernel
 from test_engine import _OracleForecaster
+
 from ship_motion_predictor.deck.deck_points import RAMP
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor

@@ -1,4 +1,5 @@
-"""Heave compensation: gravity removal, the drift-free filter, streaming, SS6 accuracy, 1 h drift."""
+"""Heave compensation: gravity removal, the drift-free filter, streaming, SS6 accuracy, 1-h
+drift."""
 
 import math
 
@@ -7,8 +8,11 @@ import pytest
 
 from ship_motion_predictor.physics.rotations import quaternion_rotation, quaternion_rotations
 from ship_motion_predictor.physics.units import G, knots_to_m_s
-from ship_motion_predictor.sensor.heave_compensation import (HeaveCompensator, HeaveFilter,
-                                                             vertical_acceleration)
+from ship_motion_predictor.sensor.heave_compensation import (
+    HeaveCompensator,
+    HeaveFilter,
+    vertical_acceleration,
+)
 from ship_motion_predictor.sim.kinematic_mount import KinematicMount
 
 LEVEL = (0.0, 0.0, 0.0, 1.0)

@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import executable
 
 EXECUTABLES = ["sea_simulator", "wave_sensor", "predictor", "recorder", "player", "lso_display"]

@@ -8,10 +8,26 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.deck.deck_points import (
-    JOINT_NAMES, DeckTrajectory, JointCovariance, MotionForecast, deck_trajectory)
+    JOINT_NAMES,
+    DeckTrajectory,
+    JointCovariance,
+    MotionForecast,
+    deck_trajectory,
+)
 from ship_motion_predictor.deck.landing_window import (
-    AMBER, DEFAULT_LIMITS, GREEN, LEVELS, RED, VALUE_KEYS, Limit, WindowSettings, assess,
-    inside_intervals, symmetric, trust_horizon)
+    AMBER,
+    DEFAULT_LIMITS,
+    GREEN,
+    LEVELS,
+    RED,
+    VALUE_KEYS,
+    Limit,
+    WindowSettings,
+    assess,
+    inside_intervals,
+    symmetric,
+    trust_horizon,
+)
 from ship_motion_predictor.engine.status import OnlineSkill
 
 DT = 0.1

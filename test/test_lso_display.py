@@ -178,7 +178,11 @@ class FakePredictor:
 def test_contract_messages_round_trip():
     from ship_motion_predictor.deck.deck_points import DeckTrajectory
     from ship_motion_predictor.nodes.deck_messages import (
-        trajectory_arrays, trajectory_message, window_message, window_status)
+        trajectory_arrays,
+        trajectory_message,
+        window_message,
+        window_status,
+    )
 
     pos, sd = fake_trajectory(T0)
     msg = trajectory_message(DeckTrajectory(HORIZONS, JOINT_NAMES, pos, sd), T0 + 0.1)

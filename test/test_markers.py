@@ -4,7 +4,6 @@ import json
 
 import markers
 import pytest
-
 from conftest import REPO
 
 

@@ -7,8 +7,11 @@ import pytest
 import scipy.io
 
 from ship_motion_predictor.physics.mss_rao import convert_mss, convert_mss_file
-from ship_motion_predictor.physics.transfer_function import (ClosedFormShip, OutOfTableError,
-                                                     read_rao_csv)
+from ship_motion_predictor.physics.transfer_function import (
+    ClosedFormShip,
+    OutOfTableError,
+    read_rao_csv,
+)
 
 MAT = Path(__file__).resolve().parents[1] / "data" / "s175_shipx.mat"
 G_MSS = 9.81  # vessel.main.g of the file
@@ -107,8 +110,9 @@ def test_against_closed_form_near_pitch_peak(table):
 
     Measured (V m/s: peak-amplitude ratio closed/ShipX, worst phase difference where ShipX
     |pitch| >= 0.7 of its peak, difference at the ShipX peak): 0: 0.65, 12, 9 deg;
-    2.57: 0.63, 9, 9 deg; 5.14: 0.67, 9, 5 deg; 7.72: 0.83, 30, 12 deg; 10.29: 0.95, 35, 27 deg.  The closed form underestimates the slow-speed peak
-    by about a third and is within 20 % at 15-20 kn.
+    2.57: 0.63, 9, 9 deg; 5.14: 0.67, 9, 5 deg; 7.72: 0.83, 30, 12 deg; 10.29: 0.95, 35, 27 deg.
+    The closed form underestimates the slow-speed peak by about a third and is within 20 % at
+    15-20 kn.
     """
     cf = s175_closed_form()
     w = table.omega

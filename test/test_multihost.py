@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import executable
 from ops_tools import Lan, Process, netns_available
 
@@ -190,10 +189,10 @@ def series(bag: dict) -> dict:
 
 def offline_predictions(waves, pitch):
     """The offline engine on the samples the display received: {t + T: (pitch, std)}."""
-    from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
     from ship_motion_predictor.app.evaluation import stream_predictions
     from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig
     from ship_motion_predictor.engine.input_gate import snap_to_grid
+    from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
     from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel
     from ship_motion_predictor.physics.transfer_function import forrestal
     from ship_motion_predictor.sim.simulator import TrialConfig
@@ -407,7 +406,7 @@ def test_lossy_udp_relay_drops_delays_and_reorders():
         while True:
             try:
                 data, _ = sink.recvfrom(100)
-            except socket.timeout:
+            except TimeoutError:
                 return
             got.append((int(data), time.monotonic()))
 

@@ -10,11 +10,9 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.parameter import Parameter  # noqa: E402
-
-from ship_motion_predictor.nodes.common import (ConfigError, NodeBase, Param,  # noqa: E402
-                                                declare)
-
 from test_predictor_node import wait_until  # noqa: E402
+
+from ship_motion_predictor.nodes.common import ConfigError, NodeBase, Param, declare  # noqa: E402
 
 SPEC = [
     Param("gain", 2.0, "a gain", "m/s", (0.5, 10.0)),
@@ -125,8 +123,9 @@ def test_request_stop_keeps_the_first_code(context):
 
 
 def test_player_answers_parameter_services_while_playing(start_node, probe, tmp_path):
-    from sensor_msgs.msg import Imu
     from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu
+
     from ship_motion_predictor.app.cli import main as cli
 
     bag = tmp_path / "trial.mcap"

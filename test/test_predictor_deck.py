@@ -15,17 +15,20 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
+from test_predictor_node import RELIABLE, T0, imu, point, sea, wait_for_node, wait_until  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from test_predictor_node import (RELIABLE, T0, imu, point, sea, wait_for_node,  # noqa: E402
-                                 wait_until)
 from ship_motion_predictor.deck.deck_points import JOINT_NAMES  # noqa: E402
 from ship_motion_predictor.deck.forecast import WindowCaller  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
 from ship_motion_predictor.nodes import predictor_params as pp  # noqa: E402
-from ship_motion_predictor.nodes.deck_messages import (TRAJECTORY_TOPIC, WINDOW_TOPIC,  # noqa: E402
-                                                       seconds, trajectory_arrays,
-                                                       window_status)
+from ship_motion_predictor.nodes.deck_messages import (  # noqa: E402
+    TRAJECTORY_TOPIC,
+    WINDOW_TOPIC,
+    seconds,
+    trajectory_arrays,
+    window_status,
+)
 from ship_motion_predictor.nodes.predictor_messages import imu_pitch  # noqa: E402
 
 

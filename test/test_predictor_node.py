@@ -16,27 +16,24 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from conftest import set_parameters, stamp_header  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped  # noqa: E402
-from sensor_msgs.msg import Imu  # noqa: E402
 from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rcl_interfaces.srv import GetParameters  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
-
 from ship_motion_predictor.app.evaluation import stream_predictions  # noqa: E402
-from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
-from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
-from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig  # noqa: E402
 from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig  # noqa: E402
-from ship_motion_predictor.physics.transfer_function import (  # noqa: E402
-    closed_form_ship, forrestal)
+from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
+from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
+from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
+from ship_motion_predictor.physics.transfer_function import closed_form_ship, forrestal  # noqa: E402
 from ship_motion_predictor.physics.units import knots_to_m_s  # noqa: E402
-
-from conftest import set_parameters, stamp_header  # noqa: E402
+from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig  # noqa: E402
 
 T0 = 1_767_225_600.0
 DT = 0.1
@@ -223,7 +220,7 @@ def test_bad_input_withheld_flagged_recovered(start_node, probe):
         elif i == 463:
             v = 40.0  # beyond eta_limit_m
         sent.append((ts, v))
-    for k, (ts, v) in enumerate(sent):
+    for _k, (ts, v) in enumerate(sent):
         pub.publish(point(ts, v))
         time.sleep(0.01)  # 100 Hz: ten times real time
     wait_until(lambda: diags and int(diags[-1][3]["received"]) >= len(sent), 10.0,

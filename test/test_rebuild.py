@@ -5,8 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from engine_fixtures import _sea
+
 from ship_motion_predictor.engine.background import SynchronousRunner
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.rebuild import EngineRebuilder, LogMark, RawInputLog

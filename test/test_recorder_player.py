@@ -124,8 +124,8 @@ def play_and_record(start_node, bag, out, stop_sig, clock_values=None):
 
 
 def test_record_play_record_is_byte_identical(start_node, ros_node, tmp_path):
-    from rosgraph_msgs.msg import Clock
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
 
     source = tmp_path / "synthetic.mcap"
     sent = synthetic_bag(source)
@@ -208,8 +208,8 @@ def test_sigkill_then_recover_loses_at_most_the_last_chunk(start_node, ros_node,
 def test_file_size_limit_gives_clear_error_and_readable_file(start_node, ros_node, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import QoSProfile
-    from std_msgs.msg import UInt8MultiArray
     from rosbags.highlevel import AnyReader
+    from std_msgs.msg import UInt8MultiArray
 
     limit = 150_000
     out = tmp_path / "limited.mcap"

@@ -48,21 +48,17 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
+from test_predictor_node import RELIABLE, RosProbe, pitch_of, stamp_of, wait_until  # noqa: E402
 
-from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
-
-from ship_motion_predictor.bags import trial_bags as bag_io  # noqa: E402
+from ship_motion_predictor.app.evaluation import evaluate, evaluate_bag, stream_predictions  # noqa: E402
 from ship_motion_predictor.bags import rosbag2 as rb  # noqa: E402
-from ship_motion_predictor.app.evaluation import (evaluate, evaluate_bag,  # noqa: E402
-                                              stream_predictions)
-from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
-from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
+from ship_motion_predictor.bags import trial_bags as bag_io  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
+from ship_motion_predictor.engine.input_gate import snap_to_grid  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup  # noqa: E402
+from ship_motion_predictor.nodes.predictor_params import DEFAULT_MIN_HISTORY_S  # noqa: E402
+from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel  # noqa: E402
 from ship_motion_predictor.physics.transfer_function import load_transfer_function  # noqa: E402
-
-from test_predictor_node import (RELIABLE, RosProbe, pitch_of, stamp_of,  # noqa: E402
-                                 wait_until)
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"

@@ -1,9 +1,10 @@
-"""Online residuals against the measured pitch: exact scores, hygiene, std coverage, interleaving."""
+"""Online residuals against the measured pitch: exact scores, hygiene, std coverage,
+interleaving."""
 
 import numpy as np
 import pytest
+from engine_fixtures import _push_all, _run_with_pitch, _sea, forrestal_kernel
 
-from engine_fixtures import _run_with_pitch, _push_all, _sea, forrestal_kernel
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
 from ship_motion_predictor.physics.kernel import pitch_kernel

@@ -177,11 +177,12 @@ def test_type_hash_from_installed_description():
 
 def _messages_in_complete_chunks(path, cut):
     """Messages of the chunks that end (with their message indexes) before byte ``cut``."""
-    from mcap.reader import make_reader
-    from mcap.stream_reader import breakup_chunk
-    from mcap.records import Chunk, Message
-    from mcap.data_stream import ReadDataStream
     import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
 
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()

@@ -14,10 +14,9 @@ from geometry_msgs.msg import PointStamped, TwistStamped  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, Range  # noqa: E402
+from test_predictor_node import stamp_of, wait_until  # noqa: E402
 
 from ship_motion_predictor.sim.simulator import DEFAULT_START_STAMP_NS, SeaTrial, TrialConfig  # noqa: E402,E501
-
-from test_predictor_node import stamp_of, wait_until  # noqa: E402
 
 T0 = DEFAULT_START_STAMP_NS * 1e-9
 
@@ -78,7 +77,7 @@ def test_read_only_parameters_and_signals(start_node, probe):
     for sig in (signal.SIGTERM, signal.SIGINT):
         node = start_node("sea_simulator", "--ros-args", "-p", "time_scale:=2.0")
         waves = probe.collect(Range, "/wave_sensor/range", qos_profile_sensor_data)
-        wait_until(lambda: len(waves) > 5, 20.0, "range messages")
+        wait_until(lambda waves=waves: len(waves) > 5, 20.0, "range messages")
         if sig == signal.SIGTERM:
             [(ok, reason)] = probe.set_parameters("sea_simulator", time_scale=5.0)
             assert not ok and "read-only" in reason.lower(), reason

@@ -4,8 +4,14 @@ import math
 
 import pytest
 
-from ship_motion_predictor.sensor.sensor_lines import (LineAssembler, LineError, LineParser,
-                                                nmea_checksum, parse_csv, parse_nmea)
+from ship_motion_predictor.sensor.sensor_lines import (
+    LineAssembler,
+    LineError,
+    LineParser,
+    nmea_checksum,
+    parse_csv,
+    parse_nmea,
+)
 
 
 def sentence(body: str) -> str:

@@ -9,10 +9,9 @@ import pytest
 from ship_motion_predictor.bags.trial_bags import quaternion_pitch
 from ship_motion_predictor.physics.encounter_frequency import FollowingSeasError
 from ship_motion_predictor.physics.kernel import pitch_kernel
-from ship_motion_predictor.sim.simulator import (SIMULATOR_VERSION, SeaTrial, TrialConfig,
-                                             simulate)
 from ship_motion_predictor.physics.transfer_function import forrestal
 from ship_motion_predictor.physics.units import G, knots_to_m_s
+from ship_motion_predictor.sim.simulator import SIMULATOR_VERSION, SeaTrial, TrialConfig, simulate
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.physics.transfer_function import (
-    RAO_COLUMNS, OutOfTableError, forrestal, load_transfer_function, read_rao_csv, tabulate,
-    write_rao_csv)
+    RAO_COLUMNS,
+    OutOfTableError,
+    forrestal,
+    load_transfer_function,
+    read_rao_csv,
+    tabulate,
+    write_rao_csv,
+)
 
 G = 9.80665
 
@@ -122,10 +128,10 @@ def test_box_ship_physics_froude_scaling_and_s175_against_shipx():
     np.testing.assert_allclose(np.abs(p), wl**2 / G, rtol=0.05)
     # against ShipX (the MSS S175) at 20 kn head seas: peak within 20 % in amplitude and in
     # frequency (JMO 2004 state 10-20 % near resonance); at zero speed the closed form is low
-    from ship_motion_predictor.physics.mss_rao import convert_mss_file
-
     import pathlib
     import tempfile
+
+    from ship_motion_predictor.physics.mss_rao import convert_mss_file
 
     data = pathlib.Path(__file__).resolve().parent.parent / "data" / "s175_shipx.mat"
     with tempfile.TemporaryDirectory() as d:

@@ -139,14 +139,13 @@ def test_settling_error_is_the_quadratic_fits_share_of_the_heave():
     """The sensor's cold-start error of eta at sensor age tau (before its blend) is the part
     of the CG heave that the quadratic fit since the start absorbs: sqrt(h' R_z h), the
     model of the warm-start std, against the compensator itself (SS6, 20 kn, 8 seeds)."""
-    from ship_motion_predictor.engine.wave_forecast import autocovariance
     from scipy.linalg import toeplitz
 
-    from ship_motion_predictor.engine.warm_start import settling_weights
+    from ship_motion_predictor.engine.warm_start import SENSOR_BLEND_S, settling_weights
+    from ship_motion_predictor.engine.wave_forecast import autocovariance
     from ship_motion_predictor.sensor.cold_start import ColdStart
     from ship_motion_predictor.sensor.heave_compensation import HeaveCompensator
     from ship_motion_predictor.sim.simulator import SeaTrial
-    from ship_motion_predictor.engine.warm_start import SENSOR_BLEND_S
 
     assert ColdStart(0.01).blend_s[0] == SENSOR_BLEND_S  # the model's quadratic stage
     assert StreamingConfig().sensor_age_s == COLD_START_S  # a stream starts at its warm-up

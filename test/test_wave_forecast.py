@@ -4,10 +4,16 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.engine import wave_forecast
-from ship_motion_predictor.engine.wave_forecast import (KalmanWaveForecaster, WaveForecastConfig,
-                                                 autocovariance, build_state_space, burg,
-                                                 burg_segments, fpe_factor,
-                                                 noise_floor_variance)
+from ship_motion_predictor.engine.wave_forecast import (
+    KalmanWaveForecaster,
+    WaveForecastConfig,
+    autocovariance,
+    build_state_space,
+    burg,
+    burg_segments,
+    fpe_factor,
+    noise_floor_variance,
+)
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
 
 
@@ -16,7 +22,7 @@ def _run(eta, config, dt=0.1):
     fc = KalmanWaveForecaster(dt, config)
     means = {}
     for k in range(eta.size):
-        fc.step(eta[k], lambda n, k=k: eta[max(0, k - n + 1):k + 1])
+        fc.step(eta[k], lambda n, k=k, eta=eta: eta[max(0, k - n + 1):k + 1])
         if fc.ready:
             means[k] = fc.forecast()
     return fc, means
@@ -116,7 +122,7 @@ def test_burg_segments_pools_and_reduces_to_burg():
     assert q1 == q2
     a_true = np.array([1.6, -0.8])
     segs = []
-    for s in range(4):  # four short records of one AR(2) process
+    for _s in range(4):  # four short records of one AR(2) process
         e = rng.standard_normal(3000)
         y = np.zeros_like(e)
         for t in range(2, y.size):
@@ -144,7 +150,7 @@ def test_upsampled_input_forecast_does_not_depend_on_phase():
         fc = KalmanWaveForecaster(0.2, WaveForecastConfig(order=32, decimation=2, horizon_s=2))
         e, p = [], []
         for k in range(x.size - 5):
-            fc.step(x[k], lambda n, k=k: x[max(0, k - n + 1):k + 1])
+            fc.step(x[k], lambda n, k=k, x=x: x[max(0, k - n + 1):k + 1])
             if fc.ready and k > 1500 and (k + offset) % 2 == 0:  # origins on raw samples
                 e.append(fc.forecast()[0][4] - x[k + 5])
                 p.append(x[k] - x[k + 5])
@@ -163,7 +169,7 @@ def _young_model_calibration(lead):
         eta, truth = x["eta_probe"], x["eta_probe_true"]
         fc = KalmanWaveForecaster(0.1, WaveForecastConfig(refit_interval_s=1e6))
         for k in range(eta.size - lead):
-            fc.step(eta[k], lambda n, k=k: eta[max(0, k - n + 1):k + 1])
+            fc.step(eta[k], lambda n, k=k, eta=eta: eta[max(0, k - n + 1):k + 1])
             if fc.ready and k % 7 == 0:
                 mean, std = fc.forecast()
                 errs.append(mean[lead - 1] - truth[k + lead])

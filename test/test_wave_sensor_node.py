@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import set_parameters
 
 TILT = math.radians(6.0)  # static bow-down pitch of the mount in these tests
@@ -261,7 +260,7 @@ def test_topic_input_stamps_values_imu_loss(start_node, harness):
 
     sent = []
     t0 = h.now_ns()
-    for k, r in enumerate([10.0, 12.0, float("nan"), 55.0, 70.0, 14.0]):
+    for _k, r in enumerate([10.0, 12.0, float("nan"), 55.0, 70.0, 14.0]):
         m = Range()
         ns = h.now_ns() - 100_000_000  # 0.1 s old: between IMU samples
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 10**9)

@@ -9,7 +9,13 @@ import pytest
 from ship_motion_predictor.deck.deck_points import JOINT_NAMES, DeckTrajectory
 from ship_motion_predictor.deck.landing_window import GREEN, RED, WindowSettings, assess, symmetric
 from ship_motion_predictor.deck.scoring import (
-    Calls, MotionSeries, baseline_calls, quiet_periods, safe_instants, score)
+    Calls,
+    MotionSeries,
+    baseline_calls,
+    quiet_periods,
+    safe_instants,
+    score,
+)
 
 DT = 0.1
 PERIOD = 36.0

@@ -65,8 +65,8 @@ def _transfer_function(args, meta=None):
 
 def cmd_simulate(args):
     from ..bags.trial_bags import write_trial
-    from ..sim.simulator import TrialConfig, simulate
     from ..physics.wave_spectrum import SEA_STATES
+    from ..sim.simulator import TrialConfig, simulate
 
     if args.hs_m is not None:
         if args.tp_s is None:

@@ -46,7 +46,8 @@ def _floats(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of numbers: {text!r}") from None
     if not values or any(not math.isfinite(v) or not 0 <= v <= MAX_HORIZON_S for v in values):
         raise argparse.ArgumentTypeError(
             f"horizons must be in [0, {MAX_HORIZON_S:g}] s: {text!r}")

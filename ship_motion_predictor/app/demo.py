@@ -17,10 +17,10 @@ HORIZONS_S = [0.0, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 12.0]
 
 def evaluate_and_report(bag: Path, out_dir: Path, trial: dict, live: bool) -> dict:
     """Evaluate ``bag`` with each method, print the table, write the plot; return results."""
-    from .evaluation import evaluate_bag, score_recorded_predictions
-    from .plotting import plot_evaluation
     from ..engine.config import DEFAULT_METHOD, METHODS, StreamingConfig
     from ..engine.setup import EngineSetup
+    from .evaluation import evaluate_bag, score_recorded_predictions
+    from .plotting import plot_evaluation
 
     results = {m: evaluate_bag(bag, EngineSetup(speed_m_s=trial["speed_m_s"],
                                                 heading_rad=trial["heading_rad"],

@@ -13,8 +13,8 @@ skipping the first tau_e + T seconds and every invalid prediction.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, replace
-from typing import Callable
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -25,8 +25,10 @@ from ..engine.plan import build_plan
 from ..engine.replay import RawHistory, replay
 from ..engine.setup import EngineSetup, make_engine
 from ..engine.wave_forecast import KalmanWaveForecaster
-from .wave_evaluation import evaluate_wave_forecast  # noqa: F401 -- its home before
-from .wave_evaluation import scored_window
+from .wave_evaluation import (
+    evaluate_wave_forecast,  # noqa: F401 -- its home before
+    scored_window,
+)
 
 DEFAULT_HORIZONS_S = tuple(float(h) for h in range(13))
 

@@ -58,8 +58,8 @@ def _params(**kw) -> list[str]:
 
 
 def start_node(procs: dict, logs: Path, env: dict, name: str, *args) -> None:
-    """Start the installed executable ``name`` with ``--ros-args args`` in a process group of its own
-    (output to ``logs/<name>.log``); ``procs[name]`` is its Popen."""
+    """Start the installed executable ``name`` with ``--ros-args args`` in a process group of
+    its own (output to ``logs/<name>.log``); ``procs[name]`` is its Popen."""
     fh = open(logs / f"{name}.log", "w")
     procs[name] = subprocess.Popen([str(executable(name)), "--ros-args", *args], env=env,
                                    stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)

@@ -54,7 +54,7 @@ def prefixes() -> list[Path]:
     return paths
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def msg_text(type_name: str) -> str:
     """The raw ``.msg`` text of one type."""
     pkg, _, name = normalize_type(type_name).split("/")
@@ -94,7 +94,7 @@ def dependencies(type_name: str) -> list[str]:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> str:
     """rosbag2-style ``ros2msg`` schema text with dependencies concatenated (depth first)."""
     type_name = normalize_type(type_name)
@@ -143,7 +143,7 @@ _DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8, "float32": np.f
 _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4  # rosbags.typesys.base.Nodetype values
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _typestore():
     from rosbags.typesys import Stores, get_typestore
 
@@ -211,7 +211,7 @@ def _converter(kind: int, spec, default):
     return lambda v: [item(x) for x in (fill if v is None else v)]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _builder(type_name: str):
     """f(dict or rosbags object) -> rosbags message object of ``type_name`` (registered)."""
     store = _typestore()
@@ -229,7 +229,7 @@ def _builder(type_name: str):
     return build
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def encoder(type_name: str):
     """CDR serialiser ``f(msg) -> bytes`` for ``type_name`` (msg: dict or rosbags object)."""
     type_name = normalize_type(type_name)
@@ -242,7 +242,7 @@ def encoder(type_name: str):
     return encode
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def decoder(type_name: str, definition: str | None = None):
     """CDR deserialiser ``f(bytes) -> message object`` for ``type_name``; ``definition`` (e.g.
     a bag's schema text) is used if the type is not installed."""

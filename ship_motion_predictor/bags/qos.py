@@ -8,7 +8,7 @@ and has no name, so it is rejected.
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import yaml
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import dataclasses
 import os
 import struct
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Iterable, Iterator
 
 import numpy as np
 import yaml
@@ -24,7 +24,6 @@ from .bag_metadata import MESSAGE_ENCODING
 from .errors import BagError, NotRos2BagError, TruncatedBagError
 from .qos import parse_qos_yaml
 from .salvage import MAGIC, PROFILE
-
 
 #: what reading a damaged file raises (bad records, chunk CRCs, compressed data)
 DAMAGE = (McapError, ValueError, EOFError, struct.error, ZstdError)

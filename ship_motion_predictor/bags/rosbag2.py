@@ -16,13 +16,12 @@ Files written here are what ``ros2 bag record -s mcap`` (Jazzy) writes, so ``ros
 from __future__ import annotations
 
 import re
-from typing import Iterable
+from collections.abc import Iterable
 
 from .bag_metadata import METADATA_VERSION, ROS_DISTRO  # noqa: F401
 from .errors import BagError, BagWriteError, NotRos2BagError, TruncatedBagError  # noqa: F401
 from .messages import type_hash  # noqa: F401
-from .qos import (INFINITE_NS, QOS_KEYS, duration_ns, parse_qos_yaml, qos_profile,  # noqa: F401
-                  qos_yaml)
+from .qos import INFINITE_NS, QOS_KEYS, duration_ns, parse_qos_yaml, qos_profile, qos_yaml  # noqa: F401
 from .reader import BagReader, TopicInfo, info, open_bag  # noqa: F401
 from .rotation import RotatingBagWriter, start_time_name  # noqa: F401
 from .salvage import MAGIC, PROFILE, recover  # noqa: F401

@@ -14,6 +14,7 @@ from pathlib import Path
 from .bag_metadata import FileStats, TopicStats, write_metadata_yaml
 from .writer import MESSAGE_OVERHEAD, Rosbag2McapWriter
 
+
 def start_time_name(prefix: str, t: float | None = None) -> str:
     """``<prefix>_YYYY_MM_DD-HH_MM_SS`` (local time, as rosbag2 names its bags)."""
     t = time.time() if t is None else t

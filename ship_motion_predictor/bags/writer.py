@@ -24,8 +24,8 @@ import os
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from mcap.data_stream import RecordBuilder
 from mcap.records import Channel, Schema

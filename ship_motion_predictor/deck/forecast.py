@@ -20,10 +20,21 @@ import math
 import numpy as np
 
 from ..engine.config import Prediction
-from .deck_points import DEFAULT_POINTS, DeckTrajectory, JointCovariance, MotionForecast, \
-    deck_trajectory
-from .landing_window import DEFAULT_MAX_STD_RATIO, DEFAULT_TRUST_THRESHOLD, LandingWindow, \
-    WindowSettings, assess, trust_horizon
+from .deck_points import (
+    DEFAULT_POINTS,
+    DeckTrajectory,
+    JointCovariance,
+    MotionForecast,
+    deck_trajectory,
+)
+from .landing_window import (
+    DEFAULT_MAX_STD_RATIO,
+    DEFAULT_TRUST_THRESHOLD,
+    LandingWindow,
+    WindowSettings,
+    assess,
+    trust_horizon,
+)
 
 
 def motion_forecast(pred: Prediction) -> MotionForecast | None:

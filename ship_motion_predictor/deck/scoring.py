@@ -63,7 +63,7 @@ class Calls:
     window_length_s: np.ndarray
 
     @classmethod
-    def from_windows(cls, windows: list[LandingWindow]) -> "Calls":
+    def from_windows(cls, windows: list[LandingWindow]) -> Calls:
         return cls(np.array([w.stamp_s for w in windows], float),
                    np.array([w.state for w in windows], dtype=object),
                    np.array([w.time_to_window_s for w in windows], float),

@@ -31,10 +31,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adaptive_learning import (LEARN_COUNTS, LearnJob, LearnState, LearnTarget, learn,
-                                settings_from)
-from .adaptive_regressors import (NO_INSTANT, GridRing, block_sums, correction_kernels,
-                                  interpolation_rows, kernel_rows, pitch_bank)
+from .adaptive_learning import LEARN_COUNTS, LearnJob, LearnState, LearnTarget, learn, settings_from
+from .adaptive_regressors import (
+    NO_INSTANT,
+    GridRing,
+    block_sums,
+    correction_kernels,
+    interpolation_rows,
+    kernel_rows,
+    pitch_bank,
+)
 from .status import AdaptiveHorizons, AdaptiveStatus
 
 

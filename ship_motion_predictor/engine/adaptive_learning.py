@@ -112,13 +112,13 @@ class LearnState:
         self.rms = np.sqrt(sk.fast_shadow_e2 / np.maximum(sk.fast_weight, 1e-300))
 
     @classmethod
-    def empty(cls, n_c: int, p: int) -> "LearnState":
+    def empty(cls, n_c: int, p: int) -> LearnState:
         z = np.zeros
         return cls(z((n_c, p, p)), z((n_c, p)), z(n_c), z((n_c, p)), z((n_c, p)),
                    SkillSums.empty(n_c),
                    z(n_c, np.int64), z(n_c), z(n_c, bool))
 
-    def scaled(self, carry: float) -> "LearnState":
+    def scaled(self, carry: float) -> LearnState:
         """The sums x ``carry`` (a reconfiguration keeps part of what was learnt)."""
         return replace(self, A=self.A * carry, b=self.b * carry, n=self.n * carry,
                        active=np.zeros_like(self.active), skill=SkillSums(self.skill.rows * 0.0),

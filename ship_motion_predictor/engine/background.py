@@ -9,9 +9,9 @@ sample k + D, whichever runner computed it (:class:`SynchronousRunner` or
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable, Iterator
 
 import numpy as np
 

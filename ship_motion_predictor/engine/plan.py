@@ -8,8 +8,8 @@ into the matrices the data path applies (:class:`Derived`).  All functions here 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 

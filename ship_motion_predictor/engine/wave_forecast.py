@@ -12,8 +12,8 @@ install`); the first fit after a reset is always done in :meth:`~KalmanWaveForec
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -118,7 +118,7 @@ def _lagrange_rows(u: np.ndarray, lead_lo: int, n_leads: int) -> np.ndarray:
     J[rows[exact], l0[exact] - lead_lo] = 1.0
     r, f, b = rows[~exact], frac[~exact], l0[~exact]
     offsets = np.array([-1, 0, 1, 2])
-    for i, oi in enumerate(offsets):
+    for _i, oi in enumerate(offsets):
         w = np.ones(f.size)
         for oj in offsets:
             if oj != oi:
@@ -352,7 +352,7 @@ class KalmanWaveForecaster:
         d, p = c.decimation, c.order
         data = np.asarray(history(d * p + d), dtype=float)
         self._filters = []
-        for f in range(d):
+        for _ in range(d):
             kf = KalmanFilter(dim_x=p, dim_z=1)
             kf.F, kf.Q, kf.H = m.F, m.Q, m.H
             kf.R = np.array([[m.r]])

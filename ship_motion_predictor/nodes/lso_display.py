@@ -42,8 +42,7 @@ from ..deck.landing_window import DEFAULT_LIMITS
 from ..display.state import DisplayConfig, DisplayState
 from ..physics.rotations import pitch_from_quaternion
 from .common import ConfigError, Diagnostics, NodeBase, Param, declare, run_node
-from .deck_messages import (TRAJECTORY_TOPIC, WINDOW_TOPIC, seconds, trajectory_arrays,
-                            window_status)
+from .deck_messages import TRAJECTORY_TOPIC, WINDOW_TOPIC, seconds, trajectory_arrays, window_status
 
 NODE_NAME = "lso_display"
 _LIM = {lim.name: lim for lim in DEFAULT_LIMITS}

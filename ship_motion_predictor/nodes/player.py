@@ -15,8 +15,15 @@ from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ..bags import rosbag2 as rb
-from .common import (ConfigError, Diagnostics, NodeBase, declare, is_message_class,
-                     message_class, run_node)
+from .common import (
+    ConfigError,
+    Diagnostics,
+    NodeBase,
+    declare,
+    is_message_class,
+    message_class,
+    run_node,
+)
 from .player_params import PARAMS, cross_check, parse_remaps, playback_qos
 
 NODE_NAME = "player"

@@ -40,11 +40,21 @@ from ..engine.ship_speed import ShipSpeedInput
 from . import predictor_params as pp
 from .common import ConfigError, Diagnostics, NodeBase, declare, run_node
 from .predictor_deck import DeckOutputs
-from .predictor_inputs import (PITCH_REJECTIONS, WAVE_REJECTIONS, ClockWatch, SourceErrors,
-                              StreamHealth)
-from .predictor_messages import (PitchPose, PitchTrajectory, adaptive_values, imu_pitch,
-                                 skill_values,
-                                 stamp_s)
+from .predictor_inputs import (
+    PITCH_REJECTIONS,
+    WAVE_REJECTIONS,
+    ClockWatch,
+    SourceErrors,
+    StreamHealth,
+)
+from .predictor_messages import (
+    PitchPose,
+    PitchTrajectory,
+    adaptive_values,
+    imu_pitch,
+    skill_values,
+    stamp_s,
+)
 
 NODE_NAME = "predictor"
 NO_INPUT_S = 2.0  #: no accepted /wave_height this long (or stale_after_s if shorter): WARN

@@ -23,8 +23,13 @@ from ..deck.deck_points import DeckTrajectory
 from ..deck.forecast import WindowCaller
 from ..deck.landing_window import LandingWindow, assess
 from . import predictor_params as pp
-from .deck_messages import (TRAJECTORY_TOPIC, WINDOW_TOPIC, set_time, trajectory_message,
-                            window_message)
+from .deck_messages import (
+    TRAJECTORY_TOPIC,
+    WINDOW_TOPIC,
+    set_time,
+    trajectory_message,
+    window_message,
+)
 
 
 class DeckTrajectoryFill:

@@ -12,8 +12,13 @@ import os
 from dataclasses import asdict, dataclass, fields, replace
 
 from ..deck.deck_points import RAMP, TOUCHDOWN, DeckPoint
-from ..deck.landing_window import (DEFAULT_LIMITS, DEFAULT_TRUST_THRESHOLD, WINDOW_RULES,
-                                   WindowSettings, symmetric)
+from ..deck.landing_window import (
+    DEFAULT_LIMITS,
+    DEFAULT_TRUST_THRESHOLD,
+    WINDOW_RULES,
+    WindowSettings,
+    symmetric,
+)
 from ..engine.config import DEFAULT_METHOD, METHODS, StreamingConfig
 from ..engine.setup import EngineSetup
 from ..physics.encounter_frequency import check_heading

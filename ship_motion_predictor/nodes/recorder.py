@@ -12,12 +12,11 @@ import signal
 from functools import partial
 
 from rclpy.clock import Clock, ClockType
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bags import messages as ros_messages
 from ..bags import rosbag2 as rb
-from .common import (ConfigError, Diagnostics, NodeBase, Param, declare, message_class,
-                     run_node)
+from .common import ConfigError, Diagnostics, NodeBase, Param, declare, message_class, run_node
 
 NODE_NAME = "recorder"
 

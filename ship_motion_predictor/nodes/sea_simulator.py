@@ -25,12 +25,12 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, Range
 
-from ..bags import trial_bags as bio
 from ..bags import messages as rm
+from ..bags import trial_bags as bio
 from ..physics import wave_spectrum
-from ..sim.simulator import DEFAULT_START_STAMP_NS, SeaTrial, TrialConfig
 from ..physics.transfer_function import load_transfer_function
 from ..physics.units import knots_to_m_s
+from ..sim.simulator import DEFAULT_START_STAMP_NS, SeaTrial, TrialConfig
 from .common import ConfigError, Diagnostics, NodeBase, Param, declare, run_node
 from .ship_params import SHIPS, check_hull, hull_params, particulars
 

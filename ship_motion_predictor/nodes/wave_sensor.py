@@ -22,8 +22,7 @@ from ..sensor.heave_compensation import HeaveCompensator
 from ..sensor.sensor_lines import REASONS
 from ..sensor.transports import STAMP_REASONS, LineInput, SerialReader, UdpReader
 from .common import Diagnostics, NodeBase, declare, run_node
-from .wave_sensor_params import (COMPENSATOR_PARAMS, INPUT_PARAMS, LINE_PARAMS, PARAMS,
-                                 cross_check)
+from .wave_sensor_params import COMPENSATOR_PARAMS, INPUT_PARAMS, LINE_PARAMS, PARAMS, cross_check
 
 
 class WaveSensorNode(NodeBase):

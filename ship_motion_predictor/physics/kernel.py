@@ -21,8 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .encounter_frequency import (check_heading, encounter_frequency, transport_wavenumber,
-                                  wave_frequency)
+from .encounter_frequency import (
+    check_heading,
+    encounter_frequency,
+    transport_wavenumber,
+    wave_frequency,
+)
 from .transfer_function import TransferFunction
 
 #: Kaplan's effective kernel length for a Forrestal-class carrier (s).

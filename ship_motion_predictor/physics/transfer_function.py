@@ -80,7 +80,8 @@ class ClosedFormShip(TransferFunction):
     * excitation factor  E = kappa [(1 - kT) + i A^2 / (k B0 alpha^3)],  kappa = exp(-|k_e| T),
       A = 2 sin(k B0 alpha^2 / 2) exp(-k T alpha^2);  |E| is JMO's kappa f;
     * heave  H_z = E sinc(k_e L / 2) / D_z,  D_z = 1 - 2 k T alpha^2 + i A^2/(k B0 alpha^2);
-    * pitch  H_theta = -i E G / D_theta,  G = 24/(k_e^2 L^3) [sin(k_e L/2) - (k_e L/2) cos(k_e L/2)],
+    * pitch  H_theta = -i E G / D_theta,
+      G = 24/(k_e^2 L^3) [sin(k_e L/2) - (k_e L/2) cos(k_e L/2)],
       D_theta = 1 - 2 k T alpha^2 gamma + i A^2/(k B0 alpha^2),  gamma = 12 (r_yy / L)^2.
 
     |H_z| and |H_theta| equal JMO's Phi_w = eta F_v and Theta_w = eta G for gamma = 1 (the box's
@@ -127,7 +128,8 @@ class ClosedFormShip(TransferFunction):
         small = np.abs(u) < 1e-4
         us = np.where(small, 1.0, u)
         sinc = np.where(small, 1.0 - u**2 / 6.0, np.sin(us) / us)
-        # G = 24/(ke^2 L^3) (sin u - u cos u) = (3 ke / u^3)(sin u - u cos u); series k_e (1 - u^2/10)
+        # G = 24/(ke^2 L^3) (sin u - u cos u) = (3 ke / u^3)(sin u - u cos u);
+        # series k_e (1 - u^2/10)
         g_slope = np.where(small, ke * (1.0 - u**2 / 10.0),
                            3.0 * ke * (np.sin(us) - us * np.cos(us)) / us**3)
         heave = excitation * sinc / d_heave

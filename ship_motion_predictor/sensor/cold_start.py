@@ -10,9 +10,9 @@ that the attitude gives without integration, k = x_m R(q)[2, 0] (m; x_m = mount 
   sum_j c_j (w_c tau)^j exp(-w_c tau), j = 0..4 (the five-fold pole), fitted to z_f - k.
 
 Both fits run over everything since the start (growing normal equations; the 3x3 and 5x5
-solves at most every ``solve_interval_s``, the coefficients held in between); the output moves linearly from the first to the second over
-``blend_s`` = (start, end) s, and the correction fades with its own modes.  Figures: README,
-"Cold start".
+solves at most every ``solve_interval_s``, the coefficients held in between); the output moves
+linearly from the first to the second over ``blend_s`` = (start, end) s, and the correction
+fades with its own modes.  Figures: docs/validation/cold_start.md.
 """
 
 from __future__ import annotations

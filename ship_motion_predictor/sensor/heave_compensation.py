@@ -14,7 +14,6 @@ import bisect
 import dataclasses
 import math
 from collections import deque
-from typing import Optional
 
 import numpy as np
 from scipy import linalg, signal
@@ -76,9 +75,9 @@ class HeaveFilter:
 
     def reset(self) -> None:
         self._x = np.zeros(self.ORDER)
-        self._t: Optional[float] = None
+        self._t: float | None = None
         self._a_last = 0.0
-        self.t_start: Optional[float] = None
+        self.t_start: float | None = None
 
     @property
     def started(self) -> bool:
@@ -166,7 +165,7 @@ class HeaveCompensator:
     """
 
     def __init__(self, mount_height_m: float, corner_hz: float = 0.01,
-                 warmup_s: Optional[float] = None, max_imu_gap_s: float = 1.0,
+                 warmup_s: float | None = None, max_imu_gap_s: float = 1.0,
                  max_range_wait_s: float = 0.5, history_s: float = 5.0, g: float = G,
                  mount_x_m: float = 0.0, cold_start_s: float = COLD_START_S):
         if not (math.isfinite(mount_height_m) and mount_height_m >= 0):
@@ -229,7 +228,7 @@ class HeaveCompensator:
 
     # -- inputs ------------------------------------------------------------------------------
     def add_imu(self, t: float, orientation, specific_force,
-                now: Optional[float] = None) -> list[Elevation]:
+                now: float | None = None) -> list[Elevation]:
         """One IMU sample: stamp (s), quaternion (x, y, z, w), body specific force (m/s^2);
         ``now`` = the receiver's clock (s), if any, for the stamp-outlier test."""
         held = self.imu_stamps.admit(t, now, (t, orientation, specific_force))
@@ -277,7 +276,7 @@ class HeaveCompensator:
             del self._ht[:cut], self._hz[:cut], self._hc[:cut]
         return self._resolve()
 
-    def add_range(self, t: float, range_m: float, now: Optional[float] = None) -> list[Elevation]:
+    def add_range(self, t: float, range_m: float, now: float | None = None) -> list[Elevation]:
         """One range sample (m along the beam) at stamp t (s); ``now`` as for ``add_imu``."""
         if not (math.isfinite(t) and math.isfinite(range_m)):
             self._count("range_not_finite", f"range {range_m} at t={t}")

@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from typing import Optional
 
 REASONS = (
     "malformed",  # not a sentence / not two numbers / bad field
@@ -51,7 +50,7 @@ class LineError(ValueError):
 @dataclasses.dataclass(frozen=True)
 class Reading:
     range_m: float
-    time_s: Optional[float] = None  # the CSV time field; None for NMEA
+    time_s: float | None = None  # the CSV time field; None for NMEA
     sentence: str = ""  # 'DBT', 'DPT' or 'CSV'
     talker: str = ""
 
@@ -151,7 +150,7 @@ class LineParser:
         self.counts[reason] = self.counts.get(reason, 0) + 1
         self.last_error = f"{reason}: {detail}"
 
-    def feed(self, line) -> Optional[Reading]:
+    def feed(self, line) -> Reading | None:
         if isinstance(line, (bytes, bytearray)):
             try:
                 line = bytes(line).decode("ascii")

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import socket
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ..stamps import StampGuard
 from .sensor_lines import LineAssembler, LineParser, Reading
@@ -197,7 +197,7 @@ class UdpReader(DeviceReader):
     def _read(self, sock) -> bytes | None:
         try:
             return sock.recvfrom(65535)[0]
-        except socket.timeout:
+        except TimeoutError:
             return None
 
 

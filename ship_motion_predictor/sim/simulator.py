@@ -38,8 +38,7 @@ import numpy as np
 
 from ..physics import wave_spectrum
 from ..physics.encounter_frequency import check_heading, encounter_frequency, wave_number
-from ..physics.transfer_function import (PARTICULARS, TransferFunction,
-                                         load_transfer_function)
+from ..physics.transfer_function import PARTICULARS, TransferFunction, load_transfer_function
 from ..physics.units import G, knots_to_m_s, m_s_to_knots
 
 SIMULATOR_VERSION = "1.0"
@@ -112,7 +111,7 @@ class TrialConfig:
         return {k: getattr(self, k) for k in PARTICULARS if getattr(self, k) is not None}
 
     @classmethod
-    def from_metadata(cls, meta: dict) -> "TrialConfig":
+    def from_metadata(cls, meta: dict) -> TrialConfig:
         """Rebuild a config from :meth:`Trial.metadata` strings (e.g. read from a bag)."""
         kw = {}
         for f in dataclasses.fields(cls):
@@ -266,7 +265,8 @@ class SeaTrial:
         heave_rate, heave_acc (CG, z up), pitch, pitch_rate, pitch_acc (rad, bow-down +),
         orientation (n, 4 quaternion x y z w, pitch only), imu_pitch and imu_orientation
         (the ship IMU's measurement: pitch + :meth:`imu_pitch_error`; equal to pitch with
-        no IMU noise and bias), cg_specific_force (n, 3 body frame, m/s^2), mount_x, mount_z (mount displacement from its calm position, m),
+        no IMU noise and bias), cg_specific_force (n, 3 body frame, m/s^2), mount_x, mount_z
+        (mount displacement from its calm position, m),
         mount_specific_force (n, 3 body frame: R^T (a + g z)), tilt (beam tilt from
         vertical, rad), range_true, range (raw downward range, m).
         """
