@@ -8,7 +8,7 @@
     import-waves    turn a Spotter buoy CSV into a bag with /wave_height
     rao convert-mss convert an MSS/ShipX vessel .mat into the RAO CSV format
     bag info | recover
-    demo            the main job (see README)
+    demo            the main job (see docs/getting_started.md)
 
 Knots and degrees appear only here, in flag names that say so; everything inside is SI.
 Bad arguments and bad files give one line on stderr and exit status 2, never a traceback.

@@ -59,7 +59,7 @@ def _add_ship(p):
     g.add_argument("--ship", choices=["forrestal", "box"],
                    help="built-in ship (default forrestal), or box: the closed form for the "
                         "hull particulars below")
-    g.add_argument("--rao", metavar="FILE.csv", help="RAO table CSV (see README)")
+    g.add_argument("--rao", metavar="FILE.csv", help="RAO table CSV (docs/file_formats.md)")
     for flag, kind, text in (("--length-m", "m", "L_pp"), ("--beam-m", "m", "beam B"),
                              ("--draft-m", "m", "draught T")):
         p.add_argument(flag, type=number(0, 2000, kind, lo_open=True),

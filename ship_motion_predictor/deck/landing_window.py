@@ -23,7 +23,7 @@ NPS TSSE USW 2025 brief).  Ramp |z| <= 1.25 m = nominal hook-to-ramp clearance 1
 the 3.5 deg glide slope minus the 10 ft minimum (LSO NATOPS 4.2.7), mirrored downward.
 Touchdown |z| <= 0.75 m moves the hook touchdown by one wire spacing (40 ft x tan 3.5 deg).
 The minimum window is 5 s: Kaplan (1969) gives 5 s as the minimum prediction time the
-aircraft needs to act on a command.  Details and sources: README (deck motion).
+aircraft needs to act on a command.  Details and sources: docs/how_it_works.md (deck motion).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ _TOUCHDOWN_Z_M = 40.0 * FOOT_M * math.tan(GLIDE_SLOPE_RAD)
 DEFAULT_TRUST_THRESHOLD = 0.5
 #: Measured rms error up to which the stated std is believed (rms error <= 1.2 std): the
 #: k-sigma margin assumes a calibrated std; 1.2 allows the sampling scatter of an EW score
-#: over ~600 s of correlated errors (measured 0.64-1.06 on the trials, README).
+#: over ~600 s of correlated errors (measured 0.64-1.06 on the trials, docs/validation/landing_windows.md).
 DEFAULT_MAX_STD_RATIO = 1.2
 #: display scale and unit by joint-name suffix
 _UNITS = {"pitch": (180.0 / math.pi, "deg"), "heave": (1.0, "m"), "z": (1.0, "m"),

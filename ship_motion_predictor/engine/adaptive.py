@@ -20,7 +20,7 @@ prior, outlier rejection, Huber weights, skill against the prior) whose result i
 ``solve_delay_s`` later, so live, replay and offline runs agree.  beta = 0 (the hybrid) at
 start; a_c = 1 only while horizon c's shadow error beats the prior's (else the fall-back).
 Std: the EW rms of the shadow errors against the measured pitch over ``skill_fast_s`` (60 s:
-it follows the error as the model improves).  README: the equations.
+it follows the error as the model improves).  The equations: docs/how_it_works.md.
 """
 
 from __future__ import annotations

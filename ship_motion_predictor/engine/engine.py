@@ -7,7 +7,7 @@ a heave kernel K_z the heave z(t + h dt) (m, up) from the same probe window and 
 hybrid's pitch online from the measured pitch (:mod:`.adaptive`, its std from its own
 errors).  The std is the analytic one (:func:`.plan.prediction_variance`) plus the
 model-error term learnt from the measured pitch (:mod:`.residuals`); heave's std and the joint
-heave-pitch covariance are the analytic ones (:func:`.plan.motion_covariance`).  The README
+heave-pitch covariance are the analytic ones (:func:`.plan.motion_covariance`).  docs/how_it_works.md
 explains the schedule and the std model.
 """
 

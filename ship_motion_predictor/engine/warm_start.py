@@ -8,7 +8,7 @@ forecast yet (the AR model needs ``min_fit_s``).  m moves in levels of ``WARM_ST
 
 Each level's statistics and variances are a background job (:func:`run_warm_job`) on the
 history buffered ``WARM_LEAD_S`` (at least D) before the level starts, applied when it starts,
-so the data path never derives inline (README, "Cold start").
+so the data path never derives inline (docs/how_it_works.md, "Cold start").
 
 The std adds the heave compensator's settling error while the stream is young.  A stream is
 taken to start with a cold start of the wave sensor (``sensor_age_s`` = its warm-up, 12 s:

@@ -1,7 +1,7 @@
 """Messages of the deck topic contract, built and read (ROS message types; no node here).
 
 ``/deck_motion_trajectory`` trajectory_msgs/msg/JointTrajectory and ``/landing_window``
-diagnostic_msgs/msg/DiagnosticArray, as described in the README (deck motion).
+diagnostic_msgs/msg/DiagnosticArray, as described in docs/interfaces.md.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 ``ros2 run ship_motion_predictor lso_display --ros-args --params-file config/lso_display.yaml``
 then open the URL it prints (default http://127.0.0.1:8765/).
 
-Inputs (the deck topic contract, see the README):
+Inputs (the deck topic contract, docs/interfaces.md):
     ``/deck_motion_trajectory`` trajectory_msgs/msg/JointTrajectory, reliable depth 10:
         header.stamp = data instant t; joint_names include ``pitch`` (rad, bow-down +) and
         ``ramp_z`` (m, up); points[h].time_from_start = h dt, positions = values,

@@ -2,7 +2,7 @@
 
 The recorded CDR bytes are published as they are, with the recorded timing scaled by ``rate``
 and the recorded QoS, from a playback thread while the executor spins (parameter services,
-``/diagnostics``); ``/clock`` carries bag time.  Parameters and exit codes: README.
+``/diagnostics``); ``/clock`` carries bag time.  Parameters and exit codes: docs/nodes/player.md.
 """
 
 from __future__ import annotations

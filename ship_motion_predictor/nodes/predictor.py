@@ -10,7 +10,7 @@ call on ``/deck_motion_trajectory`` and ``/landing_window`` (:mod:`.predictor_de
 ``/ship/imu`` pitch scores the predictions online; parameter changes rebuild the engine off
 the data path (:mod:`.predictor_params`,
 :class:`~ship_motion_predictor.engine.rebuild.EngineRebuilder`).  Topics, parameters and
-diagnostics: README.
+diagnostics: docs/nodes/predictor.md.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Messages of the predictor's topic contract, built and read (README, "Topics and messages").
+"""Messages of the predictor's topic contract, built and read (docs/interfaces.md).
 
 ``predicted_pitch`` (PoseWithCovarianceStamped): stamp = t + T, orientation = pitch theta as
 (0, sin(theta/2), 0, cos(theta/2)), covariance[28] = pitch variance (rad^2), the other

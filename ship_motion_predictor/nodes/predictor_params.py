@@ -1,7 +1,7 @@
 """The predictor's parameters: the spec, the cross-checks, and settings -> ``EngineSetup``.
 
-Parameters are in SI (``ros2 param describe`` shows units and ranges); README, "Node
-parameters".  :class:`PredictorSettings` are the engine parameters plus the speed in use (the
+Parameters are in SI (``ros2 param describe`` shows units and ranges); docs/nodes/predictor.md
+(the table is written from this spec).  :class:`PredictorSettings` are the engine parameters plus the speed in use (the
 parameter, or /ship/velocity with ``follow_ship_velocity``).
 """
 
@@ -83,7 +83,7 @@ PARAMS = [
           read_only=True),
     Param("diagnostics_period_s", 1.0, "period of /diagnostics (wall clock)", "s",
           (0.1, 60.0), read_only=True),
-    # deck motion and landing windows (README, deck motion); live, no rebuild
+    # deck motion and landing windows (docs/how_it_works.md, deck motion); live, no rebuild
     Param("publish_deck", True, "publish /deck_motion_trajectory and /landing_window"),
     Param("ramp_x_m", RAMP.x_m, "ramp (round-down) x from the CG, + toward the bow", "m",
           (-1000.0, 1000.0)),

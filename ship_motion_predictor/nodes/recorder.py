@@ -2,7 +2,7 @@
 
 Raw subscriptions (the CDR bytes are written as received) with the QoS adapted to the
 publishers' offers as rosbag2 does; crash safety and write errors:
-:mod:`ship_motion_predictor.bags.rosbag2`.  Topics, parameters, timing: README.
+:mod:`ship_motion_predictor.bags.rosbag2`.  Topics, parameters, timing: docs/nodes/recorder.md.
 """
 
 from __future__ import annotations

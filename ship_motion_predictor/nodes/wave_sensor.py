@@ -5,7 +5,7 @@ Range readings (``wave_sensor/range`` topic, or lines over UDP / a serial port, 
 through :class:`~ship_motion_predictor.sensor.heave_compensation.HeaveCompensator` (with
 the lever arm ``mount_x_m`` and its cold start: output ~12 s after a start); the wave elevation
 at the probe is published on ``/wave_height``.  Stamps far from the node clock (sim or wall) are
-outliers.  Topics and parameters: README.
+outliers.  Topics and parameters: docs/nodes/wave_sensor.md.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The wave_sensor's parameters: the spec and the cross-checks (README, "Node parameters")."""
+"""The wave_sensor's parameters: the spec and the cross-checks (docs/nodes/wave_sensor.md)."""
 
 from __future__ import annotations
 

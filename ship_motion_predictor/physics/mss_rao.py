@@ -4,7 +4,7 @@ Reads ``vessel.motionRAO`` (amplitudes per metre of wave amplitude, rotations in
 in the e^{+i w_e t} convention relative to the wave at the CG, as ours) and maps MSS axes to
 REP-103: H_heave = -amp_3 e^{i phase_3}, H_pitch = -amp_5 e^{i phase_5}, beta = 180 deg - MSS
 heading (180..90 deg used).  Only ``veres2vessel`` files (RAOs at the CG).  The sources and
-physical checks behind this mapping: README, "RAO tables from MSS/ShipX".
+physical checks behind this mapping: docs/file_formats.md, "MSS/ShipX vessel files".
 """
 
 from __future__ import annotations

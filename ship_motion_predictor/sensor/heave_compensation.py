@@ -4,7 +4,7 @@ eta = mount_height + z_mount - range * cos(tilt), m, z up: ``z_mount`` from the 
 (gravity removed with its orientation, then the drift-free filter
 H(s) = s^3 (s^2 + 5 w_c s + 10 w_c^2) / (s + w_c)^5 from displacement to estimate, corner
 0.01 Hz, exact first-order-hold discretisation for irregular samples), ``tilt`` the beam's
-angle from the vertical.  Derivation, error table and settling time: README, "Heave
+angle from the vertical.  Derivation and settling time: docs/how_it_works.md, "Heave
 compensation".
 """
 
@@ -176,7 +176,7 @@ class HeaveCompensator:
         self.mount_x_m = float(mount_x_m)
         self.filter = HeaveFilter(corner_hz)
         # mount_x_m != 0: rigid-body part from the attitude (z = filter(a_z) + (1 - H) k) and
-        # the cold start (README "Cold start"); 0: the filter alone, settled after its warm-up
+        # the cold start (docs/how_it_works.md, "Cold start"); 0: the filter alone, settled after its warm-up
         self.lever = HeaveFilter(corner_hz, complementary=True) if self.mount_x_m else None
         self.cold_start = ColdStart(corner_hz) if self.mount_x_m else None
         auto = cold_start_s if self.mount_x_m else self.filter.settling_time()
