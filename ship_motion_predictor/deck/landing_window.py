@@ -50,7 +50,8 @@ _TOUCHDOWN_Z_M = 40.0 * FOOT_M * math.tan(GLIDE_SLOPE_RAD)
 DEFAULT_TRUST_THRESHOLD = 0.5
 #: Measured rms error up to which the stated std is believed (rms error <= 1.2 std): the
 #: k-sigma margin assumes a calibrated std; 1.2 allows the sampling scatter of an EW score
-#: over ~600 s of correlated errors (measured 0.64-1.06 on the trials, docs/validation/landing_windows.md).
+#: over ~600 s of correlated errors (measured 0.64-1.06 on the trials:
+#: docs/validation/landing_windows.md).
 DEFAULT_MAX_STD_RATIO = 1.2
 #: display scale and unit by joint-name suffix
 _UNITS = {"pitch": (180.0 / math.pi, "deg"), "heave": (1.0, "m"), "z": (1.0, "m"),

@@ -1,4 +1,5 @@
-"""The predictor's deck outputs: ``/deck_motion_trajectory`` and ``/landing_window`` (docs/interfaces.md; messages as :mod:`.deck_messages` builds them).
+"""The predictor's deck outputs: ``/deck_motion_trajectory`` and ``/landing_window``
+(docs/interfaces.md; messages as :mod:`.deck_messages` builds them).
 
 Each prediction: its deck forecast (:class:`~ship_motion_predictor.deck.forecast.
 WindowCaller`, the code ``evaluate --windows`` runs offline) is published as a JointTrajectory

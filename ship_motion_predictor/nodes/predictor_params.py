@@ -1,8 +1,8 @@
 """The predictor's parameters: the spec, the cross-checks, and settings -> ``EngineSetup``.
 
 Parameters are in SI (``ros2 param describe`` shows units and ranges); docs/nodes/predictor.md
-(the table is written from this spec).  :class:`PredictorSettings` are the engine parameters plus the speed in use (the
-parameter, or /ship/velocity with ``follow_ship_velocity``).
+(the table is written from this spec).  :class:`PredictorSettings` are the engine parameters
+plus the speed in use (the parameter, or /ship/velocity with ``follow_ship_velocity``).
 """
 
 from __future__ import annotations

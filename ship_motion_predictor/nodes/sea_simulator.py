@@ -2,7 +2,8 @@
 
 :class:`~ship_motion_predictor.sim.simulator.SeaTrial` (the settings of ``ship-motion-predictor
 simulate``, SI names), sample n at t_n = n / rate_hz published when trial time reaches it; trial
-time runs ``time_scale`` times the wall clock.  Topics, QoS and parameters: docs/nodes/sea_simulator.md.
+time runs ``time_scale`` times the wall clock.  Topics, QoS and parameters:
+docs/nodes/sea_simulator.md.
 """
 
 from __future__ import annotations

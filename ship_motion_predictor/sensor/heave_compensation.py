@@ -176,7 +176,8 @@ class HeaveCompensator:
         self.mount_x_m = float(mount_x_m)
         self.filter = HeaveFilter(corner_hz)
         # mount_x_m != 0: rigid-body part from the attitude (z = filter(a_z) + (1 - H) k) and
-        # the cold start (docs/how_it_works.md, "Cold start"); 0: the filter alone, settled after its warm-up
+        # the cold start (docs/how_it_works.md, "Cold start"); 0: the filter alone, settled
+        # after its warm-up
         self.lever = HeaveFilter(corner_hz, complementary=True) if self.mount_x_m else None
         self.cold_start = ColdStart(corner_hz) if self.mount_x_m else None
         auto = cold_start_s if self.mount_x_m else self.filter.settling_time()
