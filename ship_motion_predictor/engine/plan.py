@@ -162,7 +162,8 @@ def _form(a: np.ndarray, M: np.ndarray, b: np.ndarray) -> np.ndarray:
 def error_covariance(a: ErrorWeights, b: ErrorWeights, m: ErrorMatrices,
                      config: StreamingConfig) -> np.ndarray:
     """Per-horizon error covariance of two weight sets (a is b: the variance;
-    docs/how_it_works.md, "The standard deviation"): a_f' S b_f + a_b' (R - S) b_b + a_tail' R b_tail + r_noise a.b + floor.
+    docs/how_it_works.md, "The standard deviation"):
+    a_f' S b_f + a_b' (R - S) b_b + a_tail' R b_tail + r_noise a.b + floor.
 
     The variance clamps the beyond-forecast term at 0 and adds the floor (fraction x model
     std)^2 + std_floor^2; a cross covariance has neither (the two transfer functions' errors
