@@ -8,15 +8,25 @@ replaces the reference, so good stamps after a glitch pass at once.
 
 The reference moves only on evidence that the stream's time itself moved:
 
-* forward (a stream that resumes after an outage looks so): ``confirm`` held stamps in a row
-  consistent with each other (increasing, spaced at most ``near_s``); the old time line is
-  kept for ``confirm_s`` of stamp time, and a stamp back on it returns the stream there at
-  once (it was a glitch);
-* backward beyond ``max_jump_s``: such a run spanning ``confirm_s`` of stamp time, or agreeing
-  with the receiver's clock (within ``near_s`` of ``now``);
+* a jump, forward (a stream that resumes after an outage looks so) or backward: ``confirm``
+  held stamps in a row consistent with each other (increasing, spaced at most ``near_s``)
+  spanning ``confirm_s`` of stamp time, or agreeing with the receiver's clock (within
+  ``near_s`` of ``now``); the held samples (at most ``held_max``, the newest) are released
+  then.  After a forward jump the old time line is kept for ``confirm_s`` of stamp time, and
+  a stamp back on it returns the stream there at once (it was a glitch);
 * the receiver's clock going back (``now`` earlier than at the reference, e.g. /clock reset
   under sim time) carries the expected stamp back with it: the stamps that follow it are the
   new reference.
+
+A clock glitch of the sensor leaves the values right and only their stamps wrong: when a
+stamp back on the time line (before any jump was accepted) follows a held run of n samples,
+and its gap to the last accepted stamp holds exactly those n samples at the usual step
+(``round(gap / step) == n + 1``, the step the median of the last 5 accepted ones), the held
+items are *repaired*: re-stamped by ``restamp(item, stamp)`` at the last accepted stamp +
+k gap / (n + 1), k = 1..n, in arrival order, and released before the good one (counted in
+``repaired``).  A held run that does not fill its gap (samples lost, an inconsistent
+outlier among them, more than ``held_max``) is dropped.  Without ``restamp`` nothing is
+repaired.
 
 ``restarted`` tells the consumer after :meth:`admit` that the stream went back in time (a
 backward jump, a clock reset, a return to the old line): what it keeps of the later time line
@@ -28,7 +38,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 
 @dataclass
@@ -37,25 +47,30 @@ class StampGuard:
     confirm: int = 5  #: consistent held stamps that make a jump real
     near_s: float | None = None  #: farthest a stamp may be ahead, s (None: ``max_jump_s``)
     confirm_s: float = 0.0  #: stamp time a held run must span to re-base the stream, s
+    restamp: Callable[[Any, float], Any] | None = None  #: (item, stamp) -> re-stamped item
+    held_max: int = 600  #: held samples kept for a release or a repair (the newest)
     outliers: int = 0  #: stamps held as outliers (released ones included)
     jumps: int = 0  #: accepted jumps of the stream's time
     resets: int = 0  #: receiver clock resets followed
     returns: int = 0  #: returns to the old time line after a jump (glitches ended)
+    repaired: int = 0  #: held samples re-stamped into the gap they left
     restarted: bool = False  #: the last :meth:`admit` re-based the stream
     _ref: tuple[float, float | None] | None = None  #: (last accepted stamp, its clock time)
-    _step: float = 0.0  #: usual stamp step (without a clock), s
+    _step: float = 0.0  #: usual stamp step (median of the last 5 accepted), s
+    _steps: deque = field(default_factory=lambda: deque(maxlen=5))  #: last accepted steps
     _since: int = 0  #: samples held since the last accepted one
     _run_t0: float = math.nan  #: first stamp of the held run
-    _held: deque = field(default_factory=deque)  #: [(stamp, now, item)], the newest confirm
+    _held: deque = field(default_factory=deque)  #: [(stamp, now, item)], the newest held_max
     _prev: list | None = None  #: the line before a forward jump: [stamp, now, since, jump at]
 
     def __post_init__(self):
         if self.near_s is None:
             self.near_s = self.max_jump_s
         if not (self.max_jump_s > 0 and self.confirm >= 1 and 0 < self.near_s
-                and self.confirm_s >= 0):
-            raise ValueError("max_jump_s, near_s must be > 0, confirm >= 1, confirm_s >= 0")
-        self._held = deque(maxlen=self.confirm)
+                and self.confirm_s >= 0 and self.held_max >= self.confirm):
+            raise ValueError("max_jump_s, near_s must be > 0, confirm >= 1, confirm_s >= 0, "
+                             "held_max >= confirm")
+        self._held = deque(maxlen=self.held_max)
 
     def reset(self) -> None:
         self._ref = None
@@ -94,11 +109,13 @@ class StampGuard:
             if stamp < t_ref and clock_back:
                 self.resets += 1
                 self.restarted = True
+            out = self._repair(stamp) if stamp > t_ref else []
             if stamp >= t_ref or clock_back:  # a small step back is the consumer's business
                 self._accept(stamp, now)
             self._since = 0
             self._held.clear()
-            return [item]
+            out.append(item)
+            return out
         if prev is not None:
             t, t_now, since, _ = prev
             p_exp = t + (now - t_now if now is not None and t_now is not None
@@ -118,8 +135,24 @@ class StampGuard:
 
     def _accept(self, stamp: float, now: float | None) -> None:
         if self._ref is not None and 0.0 < stamp - self._ref[0] <= self.near_s:
-            self._step = stamp - self._ref[0]
+            self._steps.append(stamp - self._ref[0])
+            steps = sorted(self._steps)
+            m = len(steps) // 2
+            self._step = steps[m] if len(steps) % 2 else (steps[m - 1] + steps[m]) / 2
         self._ref = (stamp, now)
+
+    def _repair(self, stamp: float) -> list:
+        """The held items re-stamped into the gap up to ``stamp`` if they fill it exactly
+        (one consistent run, every sample since the last accepted one), else none."""
+        held, n = self._held, len(self._held)
+        if self.restamp is None or n == 0 or n != self._since or self._step <= 0.0:
+            return []
+        gap = stamp - self._ref[0]
+        if round(gap / self._step) != n + 1:
+            return []  # samples lost, or more held than the gap holds
+        self.repaired += n
+        t0, step = self._ref[0], gap / (n + 1)
+        return [self.restamp(h[2], t0 + k * step) for k, h in enumerate(held, 1)]
 
     def _hold(self, stamp: float, now: float | None, item: Any, dev: float) -> list:
         self.outliers += 1
@@ -132,7 +165,7 @@ class StampGuard:
         held.append((stamp, now, item))
         back = dev < 0
         on_clock = now is not None and abs(stamp - now) <= self.near_s
-        span = self.confirm_s if back and not on_clock else 0.0
+        span = 0.0 if on_clock else self.confirm_s
         if len(held) < self.confirm or stamp - self._run_t0 < span:
             return []
         self.jumps += 1

@@ -24,6 +24,7 @@ COUNTER_NAMES = (
     "background_jobs", "background_waits", "inline_derivations",
     "stamp_outliers", "stamp_jumps", "pitch_stamp_outliers", "warm_predictions",
     "stamp_restarts", "pitch_nan", "pitch_out_of_range", "pitch_rate",
+    "stamps_repaired", "pitch_stamps_repaired",
 )
 
 
@@ -72,13 +73,14 @@ class StreamingConfig:
     #: cold start (the wave_sensor's automatic warm-up with the lever arm); its settling error
     #: joins the warm-start std (warm_start.py).  None: the input is taken as settled
     sensor_age_s: float | None = 12.0
-    #: a stamp farther than this from the stream's last one is an outlier (held, counted, never
-    #: the reference) until 5 consistent ones show the stream's time really jumped (stamps.py)
+    #: a stamp farther than this behind the stream's expected one (or ``max_gap_s`` ahead) is
+    #: an outlier: held, counted, never the reference (stamps.py)
     stamp_outlier_s: float = 10.0
-    #: stamps more than ``stamp_outlier_s`` behind the stream re-base it only once a consistent
-    #: run of them has spanned this long (longer than a glitch, short next to a source that
-    #: really stepped back); after a forward jump (> ``max_gap_s``, 5 consistent stamps) the
-    #: old time line is kept this long, a stamp back on it resuming the stream (stamps.py)
+    #: held stamps re-base the stream only once a consistent run of them has spanned this long
+    #: (longer than a glitch, short next to a source that really jumped; the held samples are
+    #: then released); after a forward jump the old time line is kept this long, a stamp back
+    #: on it resuming the stream.  A good stamp before that repairs a held run that fills its
+    #: gap (``stamps_repaired``, ``pitch_stamps_repaired``), else the run is dropped (stamps.py)
     stamp_confirm_s: float = 20.0
     #: measured pitch beyond this is no ship's attitude (rejected, ``pitch_out_of_range``)
     pitch_limit_rad: float = math.radians(30.0)

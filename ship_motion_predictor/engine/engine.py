@@ -60,8 +60,9 @@ class StreamingPredictor:
         self.counters = {name: 0 for name in COUNTER_NAMES}
         self.buffer = GridBuffer(self.capacity)
         self.gate = InputGate(c, self.capacity, self.counters, self._restart)
-        self.wave_stamps = CountedStamps(c, self.counters, "stamp_outliers")
-        self.pitch_stamps = CountedStamps(c, self.counters, "pitch_stamp_outliers")
+        self.wave_stamps = CountedStamps(c, self.counters, "stamp_outliers", "stamps_repaired")
+        self.pitch_stamps = CountedStamps(c, self.counters, "pitch_stamp_outliers",
+                                          "pitch_stamps_repaired")
         self.pitch_gate = PitchGate(c, self.counters)
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
@@ -222,16 +223,24 @@ class StreamingPredictor:
 
     # ----------------------------------------------------------- data path
     def push(self, stamp_s: float, eta_m: float, now_s: float | None = None) -> list[Prediction]:
-        """Take one stamped probe sample (s, m); return the predictions of completed grid steps.
+        """Take one stamped probe sample (s, m); return the predictions of the grid steps it
+        completed.
 
         ``now_s``: the receiver's clock at arrival, optional evidence for the stamps' time
         line (:class:`~..stamps.StampGuard`); the node and the offline paths pass none (a sim
-        /clock at 20x runs seconds ahead of queued samples), so both decide alike."""
+        /clock at 20x runs seconds ahead of queued samples), so both decide alike.  Held
+        samples released with this one (repaired into the gap they left, or at a confirmed
+        jump) enter the record as ordinary samples, before it; the predictions of the grid
+        steps they complete are made (and scored later) but not returned: they are for
+        instants already past, and what is returned is published."""
         held = self.wave_stamps.admit(stamp_s, eta_m, now_s)
         if self.wave_stamps.restarted:  # the stream was re-based: a new stream
             self.gate.reset()
             self._restart()
-        return [self._grid_sample(tk, v) for s in held for tk, v in self.gate.accept(*s)]
+        for s in held[:-1]:
+            for tk, v in self.gate.accept(*s):
+                self._grid_sample(tk, v)
+        return [self._grid_sample(tk, v) for s in held[-1:] for tk, v in self.gate.accept(*s)]
 
     def restart_streams(self) -> None:
         """The receiver's clock was reset (e.g. /clock jumped back under sim time): the wave

@@ -221,23 +221,35 @@ class InputGate:
             self._rate_ref = self.interval
 
 
-def stream_stamp_guard(c: StreamingConfig) -> StampGuard:
+def stream_stamp_guard(c: StreamingConfig, restamp=None) -> StampGuard:
     """The engine's guard of one input stream's stamps: ahead by more than ``max_gap_s`` (it
-    would restart the stream) or behind by more than ``stamp_outlier_s`` is held."""
+    would restart the stream) or behind by more than ``stamp_outlier_s`` is held; a held run
+    re-bases the stream once it spans ``stamp_confirm_s``.  ``restamp``: see
+    :class:`~..stamps.StampGuard` (held samples that fill their gap are repaired)."""
     return StampGuard(c.stamp_outlier_s, near_s=min(c.max_gap_s, c.stamp_outlier_s),
-                      confirm_s=c.stamp_confirm_s)
+                      confirm_s=c.stamp_confirm_s, restamp=restamp, held_max=STAMP_HELD_MAX)
+
+
+STAMP_HELD_MAX = 600  #: held samples kept per stream for a repair or a release (60 s at 10 Hz)
+
+
+def _restamped(item: tuple, stamp_s: float) -> tuple:
+    return (stamp_s, item[1])
 
 
 class CountedStamps:
     """A :class:`~..stamps.StampGuard` of one stream (the engine's thresholds: ahead by more
     than ``max_gap_s`` or behind by more than ``stamp_outlier_s`` is held; a run re-bases the
-    stream after ``stamp_confirm_s``) whose held outliers (``outlier_name``), confirmed jumps
-    (``stamp_jumps``) and re-basings (``stamp_restarts``) are counted."""
+    stream after ``stamp_confirm_s``) whose held outliers (``outlier_name``), held samples
+    repaired into the gap they left (``repaired_name``), confirmed jumps (``stamp_jumps``) and
+    re-basings (``stamp_restarts``) are counted."""
 
-    def __init__(self, config: StreamingConfig, counters: dict, outlier_name: str):
-        self.guard = stream_stamp_guard(config)
+    def __init__(self, config: StreamingConfig, counters: dict, outlier_name: str,
+                 repaired_name: str):
+        self.guard = stream_stamp_guard(config, _restamped)
         self.counters = counters
         self.outlier_name = outlier_name
+        self.repaired_name = repaired_name
 
     @property
     def restarted(self) -> bool:
@@ -245,12 +257,17 @@ class CountedStamps:
         return self.guard.restarted
 
     def admit(self, stamp_s: float, value: float, now_s: float | None = None) -> list:
-        """The (stamp, value) samples released: none (an outlier held), this one, or the
-        held ones at a confirmed jump.  ``now_s``: the receiver's clock (None offline)."""
-        held = self.guard.admit(float(stamp_s), now_s, item=(stamp_s, value))
-        if len(held) != 1:
+        """The (stamp, value) samples released, in stamp order: none (an outlier held), this
+        one, the held ones re-stamped into their gap and this one (a repair), or the held
+        ones at a confirmed jump.  ``now_s``: the receiver's clock (None offline)."""
+        guard = self.guard
+        repaired = guard.repaired
+        held = guard.admit(float(stamp_s), now_s, item=(stamp_s, value))
+        if guard.repaired != repaired:
+            self.counters[self.repaired_name] += guard.repaired - repaired
+        elif len(held) != 1:
             self.counters["stamp_jumps" if held else self.outlier_name] += 1
-        if self.guard.restarted:
+        if guard.restarted:
             self.counters["stamp_restarts"] += 1
         return held
 
