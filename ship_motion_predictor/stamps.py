@@ -8,12 +8,13 @@ replaces the reference, so good stamps after a glitch pass at once.
 
 The reference moves only on evidence that the stream's time itself moved:
 
-* a jump, forward (a stream that resumes after an outage looks so) or backward: ``confirm``
-  held stamps in a row consistent with each other (increasing, spaced at most ``near_s``)
-  spanning ``confirm_s`` of stamp time, or agreeing with the receiver's clock (within
-  ``near_s`` of ``now``); the held samples (at most ``held_max``, the newest) are released
-  then.  After a forward jump the old time line is kept for ``confirm_s`` of stamp time, and
-  a stamp back on it returns the stream there at once (it was a glitch);
+* ``confirm`` held stamps in a row consistent with each other (increasing, spaced at most
+  ``near_s``): forward by at most ``max_jump_s`` (a stream that resumes after an outage
+  looks so) at once; farther forward or behind by more than ``max_jump_s`` once the run
+  spans ``confirm_s`` of stamp time, or agrees with the receiver's clock (within ``near_s``
+  of ``now``).  The held samples (at most ``held_max``, the newest) are released then.
+  After a forward jump the old time line is kept for ``confirm_s`` of stamp time, and a
+  stamp back on it returns the stream there at once (it was a glitch);
 * the receiver's clock going back (``now`` earlier than at the reference, e.g. /clock reset
   under sim time) carries the expected stamp back with it: the stamps that follow it are the
   new reference.
@@ -165,7 +166,8 @@ class StampGuard:
         held.append((stamp, now, item))
         back = dev < 0
         on_clock = now is not None and abs(stamp - now) <= self.near_s
-        span = 0.0 if on_clock else self.confirm_s
+        far = back or dev > self.max_jump_s  # no outage resuming: a glitch it may be
+        span = self.confirm_s if far and not on_clock else 0.0
         if len(held) < self.confirm or stamp - self._run_t0 < span:
             return []
         self.jumps += 1

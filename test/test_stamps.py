@@ -108,10 +108,86 @@ def test_a_clock_reset_carries_the_stamps_back_and_restarts():
 
 
 def test_a_return_to_the_old_line_after_a_forward_jump_restarts():
+    """25 s ahead: a jump after 20 s; a stamp back on the old line (30 s) ends it."""
     g = engine_guard()
-    stamps = [i * 0.1 for i in range(50)] + [1e6 + i * 0.1 for i in range(10)] + [6.0, 6.1]
+    stamps = [i * 0.1 for i in range(50)] + [1e6 + i * 0.1 for i in range(250)] + [30.0, 30.1]
     flags = []
     for s in stamps:
         g.admit(s)
         flags.append(g.restarted)
     assert g.jumps == 1 and g.returns == 1 and flags[-2] and not flags[-1]
+
+
+def test_a_forward_jump_is_confirmed_after_confirm_s_and_releases_what_it_held():
+    g = engine_guard()
+    stamps = [i * 0.1 for i in range(50)] + [1e6 + i * 0.1 for i in range(300)]
+    out = [(i, g.admit(s)) for i, s in enumerate(stamps)]
+    first = next(i for i, o in out if i >= 50 and o)
+    assert first == 50 + 200 and out[first][1] == stamps[50:first + 1]  # 20 s, nothing lost
+    assert g.jumps == 1 and not g.restarted
+    assert all(o == [stamps[i]] for i, o in out[first + 1:])
+
+
+def repairing_guard():
+    return StampGuard(10.0, near_s=1.0, confirm_s=20.0, restamp=lambda item, s: (s, item[1]))
+
+
+def feed_items(guard, stamps):
+    out = []
+    for i, s in enumerate(stamps):
+        out += guard.admit(s, item=(s, i))
+    return out
+
+
+@pytest.mark.parametrize("n, offset", [(n, offset) for n in (1, 10, 100)
+                                       for offset in (1e6, 60.0, -60.0, -1e6)]
+                         + [(1, 9.0), (4, 9.0)])
+def test_a_held_run_that_fills_its_gap_is_re_stamped_into_it(n, offset):
+    """The values of a glitch come back in order, stamped where they belong (to 1e-9 s)."""
+    true = [1000.0 + i * 0.1 for i in range(300)]
+    stamps = list(true)
+    for i in range(100, 100 + n):
+        stamps[i] += offset
+    g = repairing_guard()
+    out = feed_items(g, stamps)
+    assert [v for _, v in out] == list(range(300))
+    assert [s for s, _ in out] == pytest.approx(true, abs=1e-9)
+    assert g.repaired == n and g.outliers == n and g.jumps == 0
+
+
+@pytest.mark.parametrize("lost", [1, 15])
+def test_a_held_run_that_does_not_fill_its_gap_is_dropped(lost):
+    """10 held, then ``lost`` samples never arrive: an outage, not a glitch."""
+    true = [1000.0 + i * 0.1 for i in range(300)]
+    stamps = list(true)
+    for i in range(100, 110):
+        stamps[i] += 60.0
+    keep = [i for i in range(300) if not 110 <= i < 110 + lost]
+    g = repairing_guard()
+    out = []
+    for i in keep:
+        out += g.admit(stamps[i], item=(stamps[i], i))
+    assert [v for _, v in out] == [i for i in keep if not 100 <= i < 110]
+    assert g.repaired == 0
+
+
+def test_a_held_run_with_an_inconsistent_outlier_is_dropped():
+    stamps = [1000.0 + i * 0.1 for i in range(60)]
+    for i in range(20, 25):
+        stamps[i] += 60.0
+    stamps[22] = 5e6  # not of the run: it is not known which sample went where
+    g = repairing_guard()
+    out = feed_items(g, stamps)
+    assert [v for _, v in out] == [i for i in range(60) if not 20 <= i < 25]
+    assert g.repaired == 0
+
+
+def test_a_near_forward_run_is_a_jump_after_confirm_stamps_and_never_repaired():
+    """9 s ahead (an outage resuming looks so): re-based after 5 stamps, as before."""
+    stamps = [1000.0 + i * 0.1 for i in range(60)]
+    for i in range(20, 30):
+        stamps[i] += 9.0
+    g = repairing_guard()
+    out = [g.admit(s, item=(s, i)) for i, s in enumerate(stamps)]
+    assert [v for _, v in out[24]] == [20, 21, 22, 23, 24] and g.jumps == 1
+    assert g.repaired == 0

@@ -76,11 +76,12 @@ class StreamingConfig:
     #: a stamp farther than this behind the stream's expected one (or ``max_gap_s`` ahead) is
     #: an outlier: held, counted, never the reference (stamps.py)
     stamp_outlier_s: float = 10.0
-    #: held stamps re-base the stream only once a consistent run of them has spanned this long
-    #: (longer than a glitch, short next to a source that really jumped; the held samples are
-    #: then released); after a forward jump the old time line is kept this long, a stamp back
-    #: on it resuming the stream.  A good stamp before that repairs a held run that fills its
-    #: gap (``stamps_repaired``, ``pitch_stamps_repaired``), else the run is dropped (stamps.py)
+    #: held stamps more than ``stamp_outlier_s`` off re-base the stream only once a consistent
+    #: run of them has spanned this long (longer than a glitch, short next to a source that
+    #: really jumped; the held samples are then released; nearer ahead: 5 stamps); after a
+    #: forward jump the old time line is kept this long, a stamp back on it resuming the
+    #: stream.  A good stamp before that repairs a held run that fills its gap
+    #: (``stamps_repaired``, ``pitch_stamps_repaired``), else the run is dropped (stamps.py)
     stamp_confirm_s: float = 20.0
     #: measured pitch beyond this is no ship's attitude (rejected, ``pitch_out_of_range``)
     pitch_limit_rad: float = math.radians(30.0)
