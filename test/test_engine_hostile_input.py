@@ -39,26 +39,55 @@ def predictions(engine, stamps, eta, clock=None):
 
 
 @pytest.mark.parametrize("n, offset, clocked", [
-    (n, offset, clocked) for n in (1, 10, 100) for offset in (1e6, -60.0)
-    for clocked in (False, True)] + [(10, 60.0, False), (10, -1e6, True)])
-def test_far_wave_stamps_cost_no_more_than_the_samples_missing(kernel, sea, n, offset, clocked):
-    """Each prediction after a run of far stamps is the one of an engine that never got those
-    samples (a hole of n samples: bridged for 1, a new stream for 10 and 100)."""
+    (n, offset, clocked) for n in (1, 10, 100) for offset in (1e6, 60.0, -60.0)
+    for clocked in (False, True)] + [(10, -1e6, True)])
+def test_far_wave_stamps_of_real_values_are_repaired_and_cost_no_prediction(
+        kernel, sea, n, offset, clocked):
+    """A sensor clock glitch (the values right, n stamps far): from the first good stamp on,
+    each prediction is the one of an engine fed the right stamps; none is published late."""
     t, eta, _ = sea
     stamps = t.copy()
     stamps[G:G + n] += offset
-    got = predictions(StreamingPredictor(kernel, config()), stamps, eta,
-                      t if clocked else None)
-    keep = np.r_[0:G, G + n:t.size]
-    ref = predictions(StreamingPredictor(kernel, config()), t[keep], eta[keep])
+    eng = StreamingPredictor(kernel, config())
+    got = predictions(eng, stamps, eta, t if clocked else None)
+    ref = predictions(StreamingPredictor(kernel, config()), t, eta)
     after = {k: v for k, v in ref.items() if k >= t[G + n] - 1e-6}
-    assert after, "the reference makes predictions after the hole"
-    assert set(k for k in got if k >= t[G + n] - 1e-6) == set(after)
+    assert set(k for k in got if k >= t[G] - 1e-6) == set(after)  # at once, none late
     for k, (pitch, std) in after.items():
-        assert got[k][0] == pytest.approx(pitch, abs=1e-12)
+        assert got[k][0] == pytest.approx(pitch, abs=1e-9)
         assert got[k][1] == pytest.approx(std, rel=1e-9)
-    if n == 1:  # bridged: a prediction at every grid step on, within 1 s of the good stamps
-        assert all(round(x, 6) in got for x in t[G + n:G + n + 10])
+    c = eng.counters
+    assert (c["stamps_repaired"], c["stamp_outliers"], c["long_gaps"]) == (n, n, 0)
+
+
+def test_far_wave_stamps_that_do_not_fill_their_gap_are_dropped(kernel, sea):
+    """10 far stamps, then 15 samples lost: an outage; the stream restarts as without them."""
+    t, eta, _ = sea
+    stamps = t.copy()
+    stamps[G:G + 10] += 60.0
+    keep = np.r_[0:G + 10, G + 25:t.size]
+    eng = StreamingPredictor(kernel, config())
+    got = predictions(eng, stamps[keep], eta[keep])
+    ref = predictions(StreamingPredictor(kernel, config()), t[np.r_[0:G, G + 25:t.size]],
+                      eta[np.r_[0:G, G + 25:t.size]])
+    assert set(got) == set(ref) and min(k for k in got if k > t[G]) > t[G + 25] + 17.0
+    assert all(got[k][0] == pytest.approx(ref[k][0], abs=1e-9) for k in ref)
+    assert eng.counters["stamps_repaired"] == 0 and eng.counters["long_gaps"] == 1
+
+
+def test_a_real_forward_jump_of_the_wave_stamps_is_followed_after_confirm_s(kernel, sea):
+    """Every stamp from G on 60 s ahead: a new time line after stamp_confirm_s (20 s), its
+    samples kept: predictions at every step from then on, on the new line."""
+    t, eta, _ = sea
+    stamps = t.copy()
+    stamps[G:] += 60.0
+    eng = StreamingPredictor(kernel, config())
+    got = predictions(eng, stamps, eta)
+    new = sorted(k for k in got if k > t[G - 1] + 1.0)
+    assert new[0] == pytest.approx(stamps[G] + config().stamp_confirm_s, abs=0.05)
+    assert all(round(x, 6) in got for x in stamps[stamps >= new[0] - 1e-6])
+    c = eng.counters
+    assert (c["stamp_jumps"], c["stamps_repaired"], c["long_gaps"]) == (1, 0, 1)
 
 
 def test_one_wave_stamp_9_s_ahead_costs_no_prediction(kernel, sea):
@@ -80,22 +109,22 @@ def feed_with_pitch(engine, t, eta, pitch_stamps, pitch):
     return np.array(std)
 
 
-@pytest.mark.parametrize("n, offset", [(1, 1e6), (10, 1e6), (100, 60.0), (10, -60.0),
-                                       (100, -1e6)])
-def test_far_imu_stamps_do_not_stop_the_scoring(kernel, sea, n, offset):
-    """After a run of far IMU stamps the pitch is scored again at once."""
+@pytest.mark.parametrize("n, offset", [(n, offset) for n in (1, 10, 100)
+                                       for offset in (1e6, 60.0, -60.0)] + [(100, -1e6)])
+def test_far_imu_stamps_of_real_values_are_repaired_and_scored(kernel, sea, n, offset):
+    """After a run of n far IMU stamps the pitch is scored as with the right stamps, the
+    held ones included, and the predictions after it (their stds) are the same."""
     t, eta, pitch = sea
     ps = t.copy()
     ps[G:G + n] += offset
-    eng = StreamingPredictor(kernel, config())
-    scored = []
-    for i in range(t.size):
-        eng.push(t[i], eta[i])
-        eng.push_pitch(ps[i], pitch[i])
-        scored.append(eng.counters["pitch_scored"])
-    resume = G + n
-    assert scored[resume + 10] > scored[resume], "scored again within 1 s"
-    assert scored[-1] - scored[resume] >= t.size - resume - 15
+    cfg = StreamingConfig(method="kernel", min_history_s=18.0, residual_min_samples=300)
+    eng, ref = StreamingPredictor(kernel, cfg), StreamingPredictor(kernel, cfg)
+    got, want = feed_with_pitch(eng, t, eta, ps, pitch), feed_with_pitch(ref, t, eta, t, pitch)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    assert np.isfinite(got[got[:, 0] > t[G] + 5.0, 1]).all()
+    c = eng.counters
+    assert c["pitch_scored"] == ref.counters["pitch_scored"]
+    assert (c["pitch_stamps_repaired"], c["pitch_stamp_outliers"]) == (n, n)
 
 
 def unit(theta):
