@@ -187,7 +187,9 @@ def test_one_wave_stamp_a_day_ahead_does_not_stall_the_engine():
                   for _ in range(2))
     t = np.arange(0.0, 120.0, 0.1)
     eta = np.sin(2 * np.pi * 0.1 * t)
-    ref = [p for i in range(t.size) if i != 500 for p in clean.push(t[i], eta[i])]
+    # the held sample is re-stamped into its gap when the next one comes: its prediction
+    # is made then (for an instant past, not returned), the later ones as with the right stamp
+    ref = [p for i in range(t.size) for p in clean.push(t[i], eta[i]) if i != 500]
     out = []
     for i in range(t.size):
         out += bad.push(t[i] + (86400.0 if i == 500 else 0.0), eta[i])
@@ -196,4 +198,6 @@ def test_one_wave_stamp_a_day_ahead_does_not_stall_the_engine():
     assert bad.counters["pitch_stamp_outliers"] == 1 and bad.counters["pitch_rejected"] == 0
     assert [p.stamp_s for p in out] == [p.stamp_s for p in ref]
     assert sum(p.valid for p in out) == sum(p.valid for p in ref) > 800
-    np.testing.assert_array_equal([p.pitch_rad for p in out], [p.pitch_rad for p in ref])
+    np.testing.assert_allclose([p.pitch_rad for p in out], [p.pitch_rad for p in ref],
+                               rtol=0, atol=1e-12)
+    assert bad.counters["stamps_repaired"] == 1 and bad.counters["pitch_stamps_repaired"] == 1
