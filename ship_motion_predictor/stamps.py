@@ -22,7 +22,8 @@ The reference moves only on evidence that the stream's time itself moved:
 A clock glitch of the sensor leaves the values right and only their stamps wrong: when a
 stamp back on the time line (before any jump was accepted) follows a held run of n samples,
 and its gap to the last accepted stamp holds exactly those n samples at the usual step
-(``round(gap / step) == n + 1``, the step the median of the last 5 accepted ones), the held
+(``round(gap / step) == n + 1``, the step the mean over the last <= 50 accepted in a row,
+else the median of the last 5 intervals), the held
 items are *repaired*: re-stamped by ``restamp(item, stamp)`` at the last accepted stamp +
 k gap / (n + 1), k = 1..n, in arrival order, and released before the good one (counted in
 ``repaired``).  A held run that does not fill its gap (samples lost, an inconsistent
@@ -60,6 +61,7 @@ class StampGuard:
     _ref: tuple[float, float | None] | None = None  #: (last accepted stamp, its clock time)
     _step: float = 0.0  #: usual stamp step (median of the last 5 accepted), s
     _steps: deque = field(default_factory=lambda: deque(maxlen=5))  #: last accepted steps
+    _line: deque = field(default_factory=lambda: deque(maxlen=50))  #: accepted stamps in a row
     _since: int = 0  #: samples held since the last accepted one
     _run_t0: float = math.nan  #: first stamp of the held run
     _held: deque = field(default_factory=deque)  #: [(stamp, now, item)], the newest held_max
@@ -79,6 +81,7 @@ class StampGuard:
         self._prev = None
         self._since = 0
         self._held.clear()
+        self._line.clear()
 
     def expected(self, now: float | None) -> float | None:
         """The stamp expected at clock time ``now`` (None before the first sample)."""
@@ -125,6 +128,7 @@ class StampGuard:
             if self._plausible(stamp - p_exp):  # back on the old line: the jump was a glitch
                 self._prev = None
                 self._ref = (stamp, now)
+                self._line.clear()
                 self._since = 0
                 self._held.clear()
                 self.returns += 1
@@ -136,21 +140,35 @@ class StampGuard:
         return -self.max_jump_s <= dev <= self.near_s
 
     def _accept(self, stamp: float, now: float | None) -> None:
+        line = self._line
         if self._ref is not None and 0.0 < stamp - self._ref[0] <= self.near_s:
-            self._steps.append(stamp - self._ref[0])
+            interval = stamp - self._ref[0]
+            if self._since or (self._step > 0.0 and interval > 1.5 * self._step):
+                line.clear()  # samples held or lost between: not in a row
+            self._steps.append(interval)
             steps = sorted(self._steps)
             m = len(steps) // 2
             self._step = steps[m] if len(steps) % 2 else (steps[m - 1] + steps[m]) / 2
+        else:
+            line.clear()
+        line.append(stamp)
         self._ref = (stamp, now)
+
+    def _mean_step(self) -> float:
+        """The stream's step for a repair: the mean over the last accepted stamps in a row
+        (up to 50: jitter of single stamps averages out), else the usual one."""
+        line = self._line
+        return (line[-1] - line[0]) / (len(line) - 1) if len(line) > 5 else self._step
 
     def _repair(self, stamp: float) -> list:
         """The held items re-stamped into the gap up to ``stamp`` if they fill it exactly
         (one consistent run, every sample since the last accepted one), else none."""
         held, n = self._held, len(self._held)
-        if self.restamp is None or n == 0 or n != self._since or self._step <= 0.0:
+        step = self._mean_step()
+        if self.restamp is None or n == 0 or n != self._since or step <= 0.0:
             return []
         gap = stamp - self._ref[0]
-        if round(gap / self._step) != n + 1:
+        if round(gap / step) != n + 1:
             return []  # samples lost, or more held than the gap holds
         self.repaired += n
         t0, step = self._ref[0], gap / (n + 1)
@@ -177,6 +195,7 @@ class StampGuard:
             t, t_now = self._ref
             self._prev = [t, t_now, self._since, stamp]
         self._ref = (held[-1][0], held[-1][1])
+        self._line.clear()
         self._since = 0
         out = [h[2] for h in held]
         held.clear()

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from ship_motion_predictor.stamps import StampGuard
@@ -191,3 +192,20 @@ def test_a_near_forward_run_is_a_jump_after_confirm_stamps_and_never_repaired():
     out = [g.admit(s, item=(s, i)) for i, s in enumerate(stamps)]
     assert [v for _, v in out[24]] == [20, 21, 22, 23, 24] and g.jumps == 1
     assert g.repaired == 0
+
+
+@pytest.mark.parametrize("n", [10, 100])
+def test_a_glitch_of_jittered_stamps_is_repaired_and_a_lost_sample_still_is_seen(n):
+    """Stamps jittered by 5 ms (5 % of the step): the gap is measured against the mean step
+    of the stream, not one interval; one sample lost as well makes it a drop."""
+    rng = np.random.default_rng(3)
+    true = [1000.0 + i * 0.1 + rng.normal(0.0, 0.005) for i in range(400)]
+    stamps = list(true)
+    for i in range(200, 200 + n):
+        stamps[i] += 60.0
+    g = repairing_guard()
+    out = feed_items(g, stamps)
+    assert g.repaired == n and [v for _, v in out] == list(range(400))
+    g = repairing_guard()
+    out = feed_items(g, stamps[:200 + n] + stamps[201 + n:])
+    assert g.repaired == 0 and len(out) == 400 - n - 1
