@@ -4,8 +4,8 @@ import time
 
 import numpy as np
 import pytest
-
 from engine_fixtures import DT, _push_all, _sea, forrestal_kernel
+
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
 from ship_motion_predictor.physics import transfer_function as tfm

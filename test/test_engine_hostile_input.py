@@ -5,12 +5,11 @@ import math
 
 import numpy as np
 import pytest
+from engine_fixtures import _sea, forrestal_kernel
 
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.engine import StreamingPredictor
 from ship_motion_predictor.physics.rotations import pitch_from_quaternion
-
-from engine_fixtures import _sea, forrestal_kernel
 
 G = 1500  #: first glitched sample (150 s of clean data before)
 

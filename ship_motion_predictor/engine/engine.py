@@ -7,22 +7,21 @@ a heave kernel K_z the heave z(t + h dt) (m, up) from the same probe window and 
 hybrid's pitch online from the measured pitch (:mod:`.adaptive`, its std from its own
 errors).  The std is the analytic one (:func:`.plan.prediction_variance`) plus the
 model-error term learnt from the measured pitch (:mod:`.residuals`); heave's std and the joint
-heave-pitch covariance are the analytic ones (:func:`.plan.motion_covariance`).  docs/how_it_works.md
-explains the schedule and the std model.
+heave-pitch covariance are the analytic ones (:func:`.plan.motion_covariance`).
+docs/how_it_works.md explains the schedule and the std model.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable
 
 import numpy as np
 
 from .adaptive import AdaptiveCorrection
 from .background import BackgroundSchedule
 from .background_work import BackgroundWork, stats_lag
-from .config import (COUNTER_NAMES, FORECAST_METHODS, REFILLING, VALID, Prediction,
-                     StreamingConfig)
+from .config import COUNTER_NAMES, FORECAST_METHODS, REFILLING, VALID, Prediction, StreamingConfig
 from .grid_buffer import GridBuffer
 from .input_gate import CountedStamps, InputGate, PitchGate
 from .plan import Plan, RecordStatistics, build_plan, derive
@@ -31,7 +30,6 @@ from .residuals import OnlineResiduals
 from .status import EngineStatus, OnlineSkill
 from .warm_start import WarmStart, run_warm_job
 from .wave_forecast import KalmanWaveForecaster
-
 
 #: share of the adaptive correction's evidence kept when the kernel changes (speed, heading):
 #: the correction is relative to the transfer function, so much of it still holds
