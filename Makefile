@@ -1,7 +1,7 @@
 # On a fresh Debian/Ubuntu machine with Python 3.10-3.13:
 #   make demo   -- the main job on its built-in default trial
 #   make test   -- the test suite
-#   make test-fast -- the tests that start no process, need no DDS or root and take < 20 s
+#   make test-fast -- the tests that start no process, need no DDS or root and take < 5 s of CPU
 #   make lint   -- ruff
 #   make docs   -- the documentation site (docs/_build/html/index.html)
 #   make bench  -- every benchmark (QUICK=1 or bench-quick: short runs; bench-docs: docs/validation)

@@ -61,11 +61,10 @@ NOISE_M = 0.05  # probe / range noise std, as in the default trial
 #: left out of the recordings to keep bags/ small: the 121-point pitch trajectory and the deck
 #: trajectory are most of the bytes; /predicted_pitch (6 s ahead) and /landing_window are kept
 EXCLUDE_REGEX = "^/(predicted_pitch_trajectory|deck_motion_trajectory)$"
-#: a recording that lost a sensor, IMU, truth or /wave_height message is made again
-#: (best-effort topics at 10x real time on a loaded machine), so a regenerated bag holds the
-#: same samples and its evaluate figures, figure for figure.  What the live predictor missed is
-#: counted, not retried: on a shared 2-core machine at 10x it misses runs of /wave_height that
-#: the recorder has (each longer than max_gap_s: a refill, 19 s without predictions)
+#: a recording that lost a sensor, IMU, truth or /wave_height message, or in which the live
+#: predictor missed a grid instant (best-effort topics at 10x real time on a loaded machine), is
+#: made again, so a regenerated bag holds the same samples and its evaluate figures, figure
+#: for figure; on a busy machine, a lower --time-scale (5) helps
 ATTEMPTS = 3
 #: the Spotter record is trimmed to this window (hours after its first row): 2.4 h of data with
 #: 6 of the record's 9 gaps > 1 s (8 s to 500 s long), so evaluate-waves on it takes ~20 s
@@ -205,11 +204,13 @@ def make_trial_bag(name: str, out_dir: Path, time_scale: float, duration_s: floa
                             log=lambda m: print(f"[{name}] {m}", flush=True))
             lost = lost_messages(rec, meta)
             missed = lost.pop("/predicted_pitch", 0)
-            if not lost:
+            if not lost and not missed:
                 break
+            lost["/predicted_pitch"] = missed
             print(f"[{name}] attempt {attempt}: lost {lost}", flush=True)
         else:
-            raise RuntimeError(f"{name}: every one of {ATTEMPTS} recordings lost messages")
+            raise RuntimeError(f"{name}: every one of {ATTEMPTS} recordings lost messages "
+                               "(try a lower --time-scale)")
         meta.update({"recorded_from": "live graph: sea_simulator -> wave_sensor -> predictor "
                                       f"({DEFAULT_METHOD}, horizon 6 s), recorder, "
                                       "use_sim_time",

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 PROFILE = Path(__file__).with_name("profile.json")
-SLOW_S = 20.0
+SLOW_S = 5.0  #: CPU s: the rest of the suite (make test-fast) then runs in about 2 min
 SLOW_WALL_S = 60.0  # wall time is the machine's load as much as the test's; CPU time is not
 _PROCESS = re.compile(r"\b(subprocess|Popen|start_node|NodeProcess|multiprocessing|"
                       r"ProcessPoolExecutor)\b")

@@ -191,9 +191,8 @@ def test_trial_metadata_rebuilds_the_recorded_sea(path):
     assert ("long-crested" in row) if cfg.spreading_s == 0 else (f"s = {cfg.spreading_s:g}" in row)
     assert f"{100 * cfg.noise_m:g} cm probe noise" in row
     # /wave_height from the end of the driver's warm-up to the end, every grid instant; the
-    # live predictions (stamped t + 6 s) from the node's minimum history on, each instant
-    # once, at least 80 % of the possible ones (the live node missed input at 10x on a loaded
-    # machine: a few refills of 19 s; bags/README.md)
+    # live predictions (stamped t + 6 s) from the node's minimum history on, every instant
+    # once
     t_w, _ = bag_io.read_wave_height(path)
     assert t_w[0] - t0 == pytest.approx(COLD_START_S, abs=1e-6)
     assert t_w.size == round((t_w[-1] - t_w[0]) * cfg.rate_hz) + 1
@@ -203,7 +202,7 @@ def test_trial_metadata_rebuilds_the_recorded_sea(path):
                  * cfg.rate_hz for _lt, m in preds]).astype(int)
     first = round(DEFAULT_MIN_HISTORY_S * cfg.rate_hz) - 1
     assert k[0] == first and k[-1] <= t_w.size - 1 and np.all(np.diff(k) >= 1)
-    assert k.size >= 0.8 * (t_w.size - first)
+    assert k.size == t_w.size - first
     # ... by the predictor running the method the metadata names
     methods = {kv.value for _t, m in bag_io.read_topic(path, "/diagnostics") for st in m.status
                if st.name.startswith("predictor") for kv in st.values if kv.key == "method"}

@@ -158,9 +158,9 @@ def test_without_measured_pitch_it_is_the_hybrid(short_trial):
     _, h, sh = run(trial, kernel, "hybrid", pitch=False)
     assert np.isfinite(a[-1]).all()
     assert np.array_equal(a, h, equal_nan=True) and np.array_equal(sa, sh, equal_nan=True)
-    st = eng.status()["adaptive"]
-    assert st["state"] == "prior" and st["active_horizons"] == 0
-    assert st["counters"]["pitch_received"] == 0  # "prior": no update ever made
+    st = eng.status().adaptive
+    assert st.state == "prior" and st.active_horizons == 0
+    assert st.counters["pitch_received"] == 0  # "prior": no update ever made
     _, b, _ = run(trial, kernel, "adaptive")  # with the IMU the same trial is corrected
     assert not np.allclose(a[2500:], b[2500:], equal_nan=True)
 

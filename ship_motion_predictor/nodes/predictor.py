@@ -37,24 +37,12 @@ from ..engine.background import ThreadedRunner
 from ..engine.rebuild import EngineRebuilder, RawInputLog
 from ..engine.setup import make_engine
 from ..engine.ship_speed import ShipSpeedInput
+from . import predictor_inputs as inputs
+from . import predictor_messages as pm
 from . import predictor_params as pp
 from .common import ConfigError, Diagnostics, NodeBase, declare, run_node
 from .predictor_deck import DeckOutputs
-from .predictor_inputs import (
-    PITCH_REJECTIONS,
-    WAVE_REJECTIONS,
-    ClockWatch,
-    SourceErrors,
-    StreamHealth,
-)
-from .predictor_messages import (
-    PitchPose,
-    PitchTrajectory,
-    adaptive_values,
-    imu_pitch,
-    skill_values,
-    stamp_s,
-)
+from .predictor_messages import PitchPose, PitchTrajectory, imu_pitch, stamp_s
 
 NODE_NAME = "predictor"
 NO_INPUT_S = 2.0  #: no accepted /wave_height this long (or stale_after_s if shorter): WARN
@@ -65,7 +53,7 @@ class PredictorNode(NodeBase):
         super().__init__(NODE_NAME)
         self.p = declare(self, pp.PARAMS, pp.check, self._on_parameters)
         self.frame_id = self.p["frame_id"]
-        self.errors = SourceErrors()  # velocity, rebuild, imu, wave
+        self.errors = inputs.SourceErrors()  # velocity, rebuild, imu, wave
         self.measured_speed: float | None = None
         self.kernel_speed: float | None = None
         # engine; its periodic heavy work runs in a worker thread, started after publishing;
@@ -85,8 +73,8 @@ class PredictorNode(NodeBase):
         self.kernel_speed = settings.speed_in_use_m_s
         self.speed_input = ShipSpeedInput(*pp.SPEED_RANGE, self.p["speed_rebuild_threshold_m_s"],
                                           self.setup.config)
-        self.wave_health = StreamHealth("/wave_height", WAVE_REJECTIONS, "accepted")
-        self.imu_health = StreamHealth("/ship/imu", PITCH_REJECTIONS)
+        self.wave_health = inputs.StreamHealth("/wave_height", inputs.WAVE_REJECTIONS, "accepted")
+        self.imu_health = inputs.StreamHealth("/ship/imu", inputs.PITCH_REJECTIONS)
         self.input_log.keep_for(self.engine)
         self.rebuilds = 0
         self.rebuild_s = math.nan
@@ -94,7 +82,7 @@ class PredictorNode(NodeBase):
         self.traj = PitchTrajectory(self.frame_id)
         self.deck = DeckOutputs(self, self.p, self.frame_id)
         self._last_stamp = math.nan
-        self.clock_watch = ClockWatch()
+        self.clock_watch = inputs.ClockWatch()
         # ROS interfaces
         out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
                              depth=self.p["output_queue_depth"],
@@ -266,9 +254,9 @@ class PredictorNode(NodeBase):
             "wave_model_refits": st.wave_model_refits,
         }
         values.update(st.counters)
-        values.update(skill_values(st.online_skill, s.skill_window_s))
+        values.update(pm.skill_values(st.online_skill, s.skill_window_s))
         values["background_jobs_pending"] = st.background_jobs_pending
-        values.update(adaptive_values(st.adaptive))
+        values.update(pm.adaptive_values(st.adaptive))
         values.update(self.deck.diagnostics())
         self.deck.stale(self.wave_health.age(now), self._last_stamp)  # accepted input only
         outage = self.wave_health.outage(now, min(NO_INPUT_S, self.deck.settings.stale_after_s))
