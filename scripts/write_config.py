@@ -66,24 +66,28 @@ def render(node: str, params, head: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--check", action="store_true")
+def sync(texts: dict, argv, what: str, script: str) -> int:
+    """Write ``texts`` ({path: text}), or with ``--check`` in ``argv`` report the stale ones
+    (exit 1); the command line of both scripts."""
+    ap = argparse.ArgumentParser(description=f"write {what} from the parameter specs")
+    ap.add_argument("--check", action="store_true", help="only report what is out of date")
     args = ap.parse_args(argv)
-    stale = []
-    for node in NODES:
-        params = specs(node)
-        path = CONFIG / f"{node}.yaml"
-        text = render(node, params, header(node, path))
-        if args.check:
-            if not path.is_file() or path.read_text() != text:
-                stale.append(path.name)
-        else:
+    if not args.check:
+        for path, text in texts.items():
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text)
+        return 0
+    stale = [p.name for p, text in texts.items() if not p.is_file() or p.read_text() != text]
     if stale:
-        print(f"config out of date (run scripts/write_config.py): {', '.join(stale)}")
+        print(f"{what} out of date (run {script}): {', '.join(stale)}")
         return 1
     return 0
+
+
+def main(argv=None) -> int:
+    paths = {node: CONFIG / f"{node}.yaml" for node in NODES}
+    texts = {paths[n]: render(n, specs(n), header(n, paths[n])) for n in NODES}
+    return sync(texts, argv, "config", "scripts/write_config.py")
 
 
 if __name__ == "__main__":

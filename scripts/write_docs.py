@@ -5,13 +5,12 @@ exits 1 if a table differs (test/test_docs.py runs it)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from write_config import NODES, ROOT, number, specs
+from write_config import NODES, ROOT, number, specs, sync
 
 TABLES = ROOT / "docs" / "nodes"
 
@@ -55,23 +54,8 @@ def render(node: str, params) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--check", action="store_true")
-    args = ap.parse_args(argv)
-    stale = []
-    TABLES.mkdir(parents=True, exist_ok=True)
-    for node in NODES:
-        path = TABLES / f"_params_{node}.md"
-        text = render(node, specs(node))
-        if args.check:
-            if not path.is_file() or path.read_text() != text:
-                stale.append(path.name)
-        else:
-            path.write_text(text)
-    if stale:
-        print(f"docs parameter tables out of date (run scripts/write_docs.py): {', '.join(stale)}")
-        return 1
-    return 0
+    texts = {TABLES / f"_params_{node}.md": render(node, specs(node)) for node in NODES}
+    return sync(texts, argv, "docs parameter tables", "scripts/write_docs.py")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ stays fast as the suite grows.
 
 - ``ros`` / ``process``: read from the source of the test and of the fixtures it uses
   (rclpy, the node fixtures, subprocess, multiprocessing), and from ``profile.json``;
-- ``root``: the module needs network namespaces or checks for root;
+- ``root``: the test (its decorators, fixtures or helpers) needs network namespaces or checks
+  for root;
 - ``slow``: ``profile.json`` says the test used more than ``SLOW_S`` of CPU (its own process
   and the ones it started) or more than ``SLOW_WALL_S`` of wall time.
 
@@ -29,7 +30,7 @@ SLOW_WALL_S = 60.0  # wall time is the machine's load as much as the test's; CPU
 _PROCESS = re.compile(r"\b(subprocess|Popen|start_node|NodeProcess|multiprocessing|"
                       r"ProcessPoolExecutor)\b")
 _ROS = re.compile(r"\b(rclpy|ros_env|start_node|probe|RosProbe)\b")
-_ROOT = re.compile(r"\b(geteuid|netns)\b")
+_ROOT = re.compile(r"geteuid|netns")
 _NODE_FIXTURES = {"start_node"}
 _ROS_FIXTURES = {"ros_env", "start_node", "probe"}
 
@@ -42,12 +43,9 @@ def static_marks(source: str, fixtures) -> set[str]:
         marks.add("process")
     if _ROS.search(source) or fixtures & _ROS_FIXTURES:
         marks.add("ros")
+    if _ROOT.search(source):
+        marks.add("root")
     return marks
-
-
-def module_marks(source: str) -> set[str]:
-    """Marks that hold for every test of a module."""
-    return {"root"} if _ROOT.search(source) else set()
 
 
 def profile_marks(nodeid: str, profile: dict) -> set[str]:
@@ -121,15 +119,11 @@ def pytest_configure(config):
 def pytest_collection_modifyitems(config, items):
     profile = config._smp_profile
     config._smp_collected = {item.nodeid for item in items}
-    module_cache = {}
     for item in items:
         mod = getattr(item, "module", None)
-        if mod not in module_cache:
-            module_cache[mod] = module_marks(_source(mod)) if mod else set()
         source = _source(getattr(item, "function", None)) + _fixture_sources(item)
         source += _helper_sources(mod, source)
-        marks = (static_marks(source, item.fixturenames)
-                 | module_cache[mod] | profile_marks(item.nodeid, profile))
+        marks = static_marks(source, item.fixturenames) | profile_marks(item.nodeid, profile)
         for name in sorted(marks):
             item.add_marker(getattr(pytest.mark, name))
 

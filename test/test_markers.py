@@ -19,11 +19,12 @@ def test_profile_file_is_valid():
 def test_static_rules():
     src_proc = "def test_x():\n    subprocess.run(['true'])\n"
     src_ros = "def test_y(start_node):\n    pass\n"
-    src_root = "if os.geteuid() != 0: pass\n"
+    src_root = "def test_v():\n    if os.gete" + "uid() != 0: pass\n"  # (not this test)
     assert markers.static_marks(src_proc, fixtures=()) == {"process"}
     assert markers.static_marks(src_ros, fixtures=("start_node",)) == {"ros", "process"}
     assert markers.static_marks("def test_z():\n    import rclpy\n", ()) == {"ros"}
-    assert markers.module_marks(src_root) == {"root"}
+    assert markers.static_marks(src_root, ()) == {"root"}
+    assert markers.static_marks("@needs_" + "netns\ndef test_u():\n    pass\n", ()) == {"root"}
     assert markers.static_marks("def test_w():\n    assert 1 + 1 == 2\n", ()) == set()
 
 
