@@ -187,7 +187,7 @@ def series(bag: dict) -> dict:
     return {"waves": w, "pitch": p, "pred": pred, "truth": truth, "diags": diags}
 
 
-def offline_predictions(waves, pitch):
+def offline_predictions(waves, pitch, method=None):
     """The offline engine on the samples the display received: {t + T: (pitch, std)}."""
     from ship_motion_predictor.app.evaluation import stream_predictions
     from ship_motion_predictor.engine.config import DEFAULT_METHOD, StreamingConfig
@@ -201,7 +201,7 @@ def offline_predictions(waves, pitch):
     kernel = pitch_kernel(tf, TrialConfig().speed_m_s, 0.0, tf.default_probe_x_m())
     t = np.array([snap_to_grid(x, DT) for x in waves[:, 0]])  # as the node does
     stamps, traj, stds, valid, engine = stream_predictions(
-        t, waves[:, 1], kernel, StreamingConfig(method=DEFAULT_METHOD, horizon_s=H,
+        t, waves[:, 1], kernel, StreamingConfig(method=method or DEFAULT_METHOD, horizon_s=H,
                                                   min_history_s=DEFAULT_MIN_HISTORY_S),
         pitch[:, 0], pitch[:, 1],
         heave_kernel(tf, TrialConfig().speed_m_s, 0.0, tf.default_probe_x_m()))
@@ -210,11 +210,12 @@ def offline_predictions(waves, pitch):
             if valid[i]}, dict(engine.counters)
 
 
-def check_same_numbers(s: dict, with_std: bool, skip: int = 0) -> tuple[dict, float]:
+def check_same_numbers(s: dict, with_std: bool, skip: int = 0,
+                       method: str | None = None) -> tuple[dict, float]:
     """Every recorded prediction is the offline engine's on the recorded samples, from the
     ``skip``-th on (1e-9).  Returns the engine's counters and the share of grid instants,
     first to last, that have a prediction."""
-    expected, counters = offline_predictions(s["waves"][skip:], s["pitch"])
+    expected, counters = offline_predictions(s["waves"][skip:], s["pitch"], method)
     got = {round(t, 4): (v, sd) for t, v, sd, _ in s["pred"]}
     assert len(got) > 100 and set(got) == set(expected), (len(got), len(expected))
     worst = max(abs(v - expected[k][0]) for k, (v, _) in got.items())
@@ -307,7 +308,10 @@ def test_lossy_sensor_link_static_peers(graph_on, tmp_path):
     delay = LINK_DELAY_S / scale  # the link's jitter in ship (trial) time
     udp_port, relay_port = 10110, 10111  # inside the sensor host's own namespace
     rec = g.node("display", "recorder", *recorder_args(bag))
-    pred = g.node("predictor", "predictor", *SIM_TIME, *PREDICTOR)
+    # the hybrid: adaptive learns from /ship/imu, which reaches the node in another order than
+    # the waves the link delays, so its numbers equal the offline engine's only when the
+    # samples arrive in stamp order (docs/how_it_works.md); the link is what is tested here
+    pred = g.node("predictor", "predictor", *SIM_TIME, *PREDICTOR, "-p", "method:=hybrid")
     drv = g.node("sensor", "wave_sensor", *SIM_TIME, *FAST_DRIVER, "-p", "input_mode:=udp",
                  "-p", "udp_host:=127.0.0.1", "-p", f"udp_port:={udp_port}",
                  "-p", "line_format:=nmea")
@@ -329,7 +333,7 @@ def test_lossy_sensor_link_static_peers(graph_on, tmp_path):
     s = series(read_display_bag(bag))
     ws = s["diags"]["wave_sensor"][-1]
     pd = s["diags"]["predictor"][-1]
-    counters, on_grid = check_same_numbers(s, with_std=False)
+    counters, on_grid = check_same_numbers(s, with_std=False, method="hybrid")
     t_first = s["pred"][0, 0]
     whole = coverage(s)
     settled = coverage(s, t_first + 60.0)  # after the online model-error term has 300 scores

@@ -207,8 +207,8 @@ def test_bad_input_withheld_flagged_recovered(start_node, probe):
     sent = []  # (stamp, eta) exactly as published
     for i in range(t.size):
         ts, v = T0 + t[i], eta[i]
-        if 470 <= i < 570:
-            continue  # a 10 s gap
+        if 470 <= i < 520:
+            continue  # a 5 s gap (a jump within stamp_outlier_s: 5 stamps confirm it)
         if i == 450:
             v = math.nan
         elif i == 452:
@@ -249,7 +249,7 @@ def test_bad_input_withheld_flagged_recovered(start_node, probe):
     # nothing for data instants while refilling after the gap (min_history_s of new
     # data; the node's warm start: tau_e = 36 s before it)
     data_instants = np.array(sorted(got)) - 6.0
-    gap_end = T0 + t[570]
+    gap_end = T0 + t[520]
     assert not np.any((data_instants >= gap_end - 1e-6)
                       & (data_instants < gap_end + DEFAULT_MIN_HISTORY_S - 0.1))
     assert np.any(data_instants > gap_end + 36.0) and np.any(data_instants < gap_end - 10.0)

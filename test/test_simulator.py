@@ -257,10 +257,12 @@ def test_refusals():
         SeaTrial(TrialConfig(spectrum="neumann"))
     with pytest.raises(ValueError, match="unknown ship"):
         SeaTrial(TrialConfig(ship="nimitz"))
-    # duration x rate checked before anything is allocated: a week at 1 kHz is 6e8 samples
+    # a whole trial's duration x rate is checked before anything is allocated: a week at 1 kHz
+    # is 6e8 samples; a streamed trial (sea_simulator: 1e9 s until stopped) has no such limit
     with pytest.raises(ValueError, match="more than the limit of 6,048,000"):
-        TrialConfig(duration_s=7 * 86400.0, rate_hz=1000.0).validate()
-    TrialConfig(duration_s=7 * 86400.0, rate_hz=10.0).validate()  # a week at 10 Hz: allowed
+        simulate(TrialConfig(duration_s=7 * 86400.0, rate_hz=1000.0))
+    TrialConfig(duration_s=7 * 86400.0, rate_hz=10.0).check_size()  # a week at 10 Hz: allowed
+    SeaTrial(TrialConfig(duration_s=1e9, rate_hz=200.0))  # streamed: only sampled when asked
 
 
 def test_explicit_transfer_function_and_probe():

@@ -86,12 +86,6 @@ class TrialConfig:
             raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
         if not self.duration_s > 0:
             raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
-        samples = self.duration_s * self.rate_hz
-        if samples > MAX_TRIAL_SAMPLES:
-            raise ValueError(f"a trial of {self.duration_s:g} s at {self.rate_hz:g} Hz is "
-                             f"{samples:.3g} samples, more than the limit of "
-                             f"{MAX_TRIAL_SAMPLES:,} (held in memory): shorten the trial or "
-                             "lower the rate")
         if self.noise_m < 0:
             raise ValueError(f"noise_m must be >= 0, got {self.noise_m}")
         if self.spreading_s < 0:
@@ -105,6 +99,16 @@ class TrialConfig:
             raise ValueError("IMU pitch noise and bias must be >= 0 deg, the bias period > 0 s")
         check_heading(self.heading_rad, self.speed_m_s)
         wave_spectrum.spectrum(self.spectrum, 1.0, self.hs_m, self.tp_s, self.gamma)
+
+    def check_size(self) -> None:
+        """A whole trial (:func:`simulate`) is held in memory: at most ``MAX_TRIAL_SAMPLES``
+        samples (a streamed one, ``sea_simulator``, has no such limit)."""
+        samples = self.duration_s * self.rate_hz
+        if samples > MAX_TRIAL_SAMPLES:
+            raise ValueError(f"a trial of {self.duration_s:g} s at {self.rate_hz:g} Hz is "
+                             f"{samples:.3g} samples, more than the limit of "
+                             f"{MAX_TRIAL_SAMPLES:,} (held in memory): shorten the trial or "
+                             "lower the rate")
 
     def particulars(self) -> dict:
         """The hull particulars given (ship "box"), as :func:`load_transfer_function` takes."""
@@ -369,7 +373,9 @@ class Trial:
 
 
 def simulate(config: TrialConfig | None = None, tf: TransferFunction | None = None) -> Trial:
-    """Simulate a whole trial on its uniform time grid."""
+    """Simulate a whole trial on its uniform time grid (checked against the size limit before
+    anything is allocated)."""
+    (config or TrialConfig()).check_size()
     sea = SeaTrial(config, tf)
     cfg = sea.config
     n = int(round(cfg.duration_s * cfg.rate_hz))
