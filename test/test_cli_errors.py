@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 from conftest import DATA, REPO
+from test_files import special_targets
 
 CLI = str(Path(sys.prefix) / "bin" / "ship-motion-predictor")
 BAG = REPO / "bags" / "carrier_ss5_20kn_head.mcap"
@@ -111,17 +112,10 @@ def test_bad_input_in_process_is_one_line_exit_2(files, capsys, args, message):
 
 
 def _untouched_targets(d):
-    """Non-regular files as ``--out``: a symlink to a file, a FIFO (a reader would block), a
-    directory; (path, what to compare afterwards)."""
-    victim = d / "victim.txt"
-    victim.write_text("keep me")
-    link = d / "link.mcap"
-    link.symlink_to(victim)
-    fifo = d / "fifo.mcap"
-    os.mkfifo(fifo)
-    folder = d / "folder.mcap"
-    folder.mkdir()
-    targets = [link, fifo, folder]
+    """Non-regular files as ``--out`` (test_files.special_targets, and /dev/full as root);
+    (the symlink's file, the targets)."""
+    victim, named = special_targets(d, ".mcap")
+    targets = list(named.values())
     if os.geteuid() == 0 and os.path.exists("/dev/full"):
         targets.append(Path("/dev/full"))  # as root a rename would replace the device node
     return victim, targets

@@ -13,21 +13,22 @@ from ship_motion_predictor.physics.transfer_function import RaoTable, read_rao_c
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
 
 
-def _special_targets(tmp_path):
-    """name -> path of each kind of non-regular target, with the content to find afterwards."""
+def special_targets(tmp_path, suffix=".out"):
+    """name -> path of each kind of non-regular target (a symlink to a file, a FIFO: a reader
+    would block, a directory), with the file the link points at, to find unchanged afterwards."""
     victim = tmp_path / "victim.txt"
     victim.write_text("keep me")
-    link = tmp_path / "link.out"
+    link = tmp_path / f"link{suffix}"
     link.symlink_to(victim)
-    fifo = tmp_path / "fifo.out"
+    fifo = tmp_path / f"fifo{suffix}"
     os.mkfifo(fifo)
-    folder = tmp_path / "folder.out"
+    folder = tmp_path / f"folder{suffix}"
     folder.mkdir()
     return victim, {"symlink": link, "fifo": fifo, "directory": folder}
 
 
 def test_non_regular_targets_are_refused_and_left_untouched(tmp_path):
-    victim, targets = _special_targets(tmp_path)
+    victim, targets = special_targets(tmp_path)
     for kind, path in targets.items():
         before = os.lstat(path)
         with pytest.raises(files.OutputFileError, match="refusing to write"):
