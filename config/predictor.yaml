@@ -87,5 +87,7 @@ predictor:
     stale_after_s: 1.0
     # next window announced: trusted = its minimum length within the trust horizon; trusted_start = its start, one of: trusted, trusted_start
     window_rule: "trusted"
+    # 0: windows by the k_sigma margin; in (0, 1): a window is announced when the probability that the motion stays within the limits over all of it is at least this, range [0, 0.999]
+    window_probability: 0.0
     # online relative rms pitch error up to which a horizon is trusted, range [0.01, 10]
     trust_threshold: 0.5

@@ -186,7 +186,8 @@ def test_values_follow_the_contract():
     v = lw.values()
     assert tuple(v) == VALUE_KEYS == (
         "state", "reason", "time_to_window_s", "window_length_s", "time_to_exceedance_s",
-        "trust_horizon_s", "k_sigma", "stamp_s")
+        "trust_horizon_s", "k_sigma", "stamp_s", "probability", "probability_required")
+    assert v["probability"] == v["probability_required"] == "nan"  # no odds, k-sigma rule
     assert v["state"] == "amber" and all(isinstance(x, str) for x in v.values())
     assert float(v["time_to_window_s"]) == pytest.approx(15.0, abs=TOL)
     assert float(v["stamp_s"]) == 1767225600.5 and float(v["k_sigma"]) == 2.0

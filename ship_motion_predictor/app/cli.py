@@ -169,7 +169,8 @@ def evaluate_result(args, path: str) -> dict:
     from .evaluation import evaluate_bag
 
     setup = trial_conditions(args, bag_io.read_metadata(path))
-    windows = ({args.window_rule: WindowSettings(window_rule=args.window_rule)}
+    windows = ({args.window_rule: WindowSettings(window_rule=args.window_rule,
+                                                 probability_required=args.window_probability)}
                if args.windows else None)
     return evaluate_bag(path, setup, horizons_s=args.horizons,
                         online_pitch=not args.no_online_pitch, windows=windows,

@@ -55,6 +55,16 @@ def _floats(text: str) -> list[float]:
     return values
 
 
+def _probability(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"a probability in [0, 1) is needed: {text!r}")
+    return v
+
+
 def _add_ship(p):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ship", choices=["forrestal", "box"],
@@ -178,6 +188,10 @@ def parser() -> argparse.ArgumentParser:
                            help="next window announced: trusted = its minimum length within "
                                 "the trust horizon; trusted_start = its start (default "
                                 "%(default)s)")
+            p.add_argument("--window-probability", type=_probability, default=0.0,
+                           help="0: windows by the 2-sigma margin (default); in (0, 1): "
+                                "announced when the probability of the whole window is at "
+                                "least this")
         else:
             p.add_argument("--horizons", type=_floats, default=_floats("1,2,3,4,5"))
         p.add_argument("--score-from-s", type=number(0, 1e9, "s"), default=0.0,

@@ -23,6 +23,7 @@ from ..bags import trial_bags as bag_io
 from ..deck.deck_points import DEFAULT_POINTS, grid_derivative, point_motion
 from ..deck.forecast import WindowCaller
 from ..deck.landing_window import DEFAULT_TRUST_THRESHOLD, LandingWindow, WindowSettings, assess
+from ..deck.reliability import reliability
 from ..deck.scoring import Calls, MotionSeries, announcements, baseline_calls, score
 from ..engine.config import Prediction
 
@@ -42,11 +43,14 @@ class WindowCalls:
         self.trust_s: list[float] = []
 
     def __call__(self, pred: Prediction) -> None:
-        trust = self.caller.trust(self.engine, pred.stamp_s)
+        trust = self.caller.trust(self.engine, pred.stamp_s, pred.trust_horizon_s)
         traj = self.caller.forecast(pred)
+        odds = {}
         for name, s in self.settings.items():
+            if s.limits not in odds:
+                odds[s.limits] = self.caller.odds(pred, traj, s)
             self.calls[name].append(assess(traj, s, trust, stamp_s=pred.stamp_s,
-                                           refilling=not pred.valid))
+                                           refilling=not pred.valid, odds=odds[s.limits]))
         self.trust_s.append(trust)
 
 
@@ -113,6 +117,10 @@ def window_result(recorder: WindowCalls, actual: MotionSeries, heave_source: str
         c = Calls.from_windows(calls)
         r = score_calls(actual, c, recorder.settings[name])
         r["window_rule"] = recorder.settings[name].window_rule
+        r["window_probability"] = recorder.settings[name].probability_required
+        r["reliability"] = reliability(
+            actual, c.t_s, [w.probability for w in calls], c.time_to_window_s,
+            c.window_length_s, recorder.settings[name].limits).as_dict()
         r["states"] = {s: int(np.sum(c.state == s)) for s in ("green", "amber", "red")}
         res["predicted"][name] = r
     return res
@@ -141,6 +149,13 @@ def format_windows(res: dict) -> str:
                      f"{_f(r['median_lead_s'], 7, 1)}"
                      f"{_f(100 * r['false_announcement_rate'], 12, 2)}"
                      f"{_f(100 * r['notice_share'], 9, 1)}")
+    for name, r in res["predicted"].items():
+        rel = r["reliability"]
+        bins = ", ".join(f"{b['stated']:.2f}->{b['observed']:.2f} ({b['calls']})"
+                         for b in rel["deciles"])
+        lines.append(f"window probability ({name}): {rel['calls']} calls, held "
+                     f"{_f(100 * rel['climatology'], 0, 1)} %, Brier {_f(rel['brier'], 0, 3)}, "
+                     f"skill {_f(rel['brier_skill'], 0, 2)}; stated->observed: {bins}")
     return "\n".join(lines)
 
 

@@ -35,6 +35,7 @@ from .landing_window import (
     assess,
     trust_horizon,
 )
+from .window_probability import WindowOdds, window_odds
 
 
 def motion_forecast(pred: Prediction) -> MotionForecast | None:
@@ -84,22 +85,33 @@ class WindowCaller:
         self.trust_s = 0.0  #: the trust horizon in use (s)
         self._next = -math.inf
 
-    def trust(self, engine, stamp_s: float) -> float:
-        """The trust horizon at data instant ``stamp_s`` (``engine.online_skill``)."""
+    def trust(self, engine, stamp_s: float, radar_s: float | None = None) -> float:
+        """The trust horizon at data instant ``stamp_s`` (``engine.online_skill``), or the
+        radar part's (``Prediction.trust_horizon_s``, measured errors of the blend) where
+        that is longer."""
         if not stamp_s < self._next:
             self.trust_s = trust_horizon(engine.online_skill(pending=False),
                                          self.trust_threshold, max_std_ratio=self.max_std_ratio)
             self._next = stamp_s + self.trust_every_s
-        return self.trust_s
+        return self.trust_s if radar_s is None else max(self.trust_s, float(radar_s))
 
     def forecast(self, pred: Prediction) -> DeckTrajectory | None:
         """The deck trajectory of a valid prediction with heave, else None."""
         return deck_forecast(pred, self.points) if pred.valid else None
 
+    def odds(self, pred: Prediction, traj: DeckTrajectory | None,
+             settings: WindowSettings) -> WindowOdds | None:
+        """The window probabilities of ``traj`` (:mod:`.window_probability`), None without
+        a trajectory or the prediction's error correlation."""
+        if traj is None:
+            return None
+        return window_odds(traj, pred.error_correlation, settings.limits, self.points)
+
     def call(self, engine, pred: Prediction, settings: WindowSettings,
              input_age_s: float = 0.0) -> tuple[DeckTrajectory | None, LandingWindow]:
         """(deck trajectory, call) of ``pred``; red while the engine refills."""
         traj = self.forecast(pred)
-        return traj, assess(traj, settings, self.trust(engine, pred.stamp_s),
+        return traj, assess(traj, settings, self.trust(engine, pred.stamp_s,
+                                                       pred.trust_horizon_s),
                             stamp_s=pred.stamp_s, input_age_s=input_age_s,
-                            refilling=not pred.valid)
+                            refilling=not pred.valid, odds=self.odds(pred, traj, settings))

@@ -29,7 +29,7 @@ aircraft needs to act on a command.  Details and sources: docs/how_it_works.md (
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,7 +42,7 @@ GREEN, AMBER, RED = "green", "amber", "red"
 LEVELS = {GREEN: 0, AMBER: 1, RED: 2}
 #: KeyValue keys of the /landing_window status, in order (the topic contract)
 VALUE_KEYS = ("state", "reason", "time_to_window_s", "window_length_s", "time_to_exceedance_s",
-              "trust_horizon_s", "k_sigma", "stamp_s")
+              "trust_horizon_s", "k_sigma", "stamp_s", "probability", "probability_required")
 _RAMP_Z_M = (14.1 - 10.0) * FOOT_M
 _TOUCHDOWN_Z_M = 40.0 * FOOT_M * math.tan(GLIDE_SLOPE_RAD)
 #: Relative rms error up to which a horizon is trusted: Kaplan's 0.36-0.49 at ~6 s was
@@ -94,10 +94,15 @@ class WindowSettings:
     min_window_s: float = 5.0  #: minimum operation time
     stale_after_s: float = 1.0  #: input older than this: red
     window_rule: str = TRUSTED  #: which next window is announced (WINDOW_RULES)
+    #: 0: windows by the k-sigma margin; in (0, 1): by the probability of the whole window
+    #: (the margin unused), see :func:`assess`
+    probability_required: float = 0.0
 
     def __post_init__(self):
         if not (self.k_sigma >= 0 and self.min_window_s > 0 and self.stale_after_s > 0):
             raise ValueError("need k_sigma >= 0, min_window_s > 0, stale_after_s > 0")
+        if not 0.0 <= self.probability_required < 1.0:
+            raise ValueError("probability_required must lie in [0, 1)")
         if self.window_rule not in WINDOW_RULES:
             raise ValueError(f"window_rule must be one of {WINDOW_RULES}")
 
@@ -124,6 +129,9 @@ class LandingWindow:
     trust_horizon_s: float = math.nan
     k_sigma: float = math.nan
     stamp_s: float = math.nan
+    #: P(the motion stays within the limits over the whole announced window); NaN: none
+    probability: float = math.nan
+    probability_required: float = math.nan  #: NaN: the k-sigma rule
     windows: tuple[Window, ...] = field(default=(), compare=False)
 
     @property
@@ -195,11 +203,15 @@ def _crossing(h0, h1, s0, s1) -> float:
 
 
 def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_s: float,
-           stamp_s: float = math.nan, input_age_s: float = 0.0,
-           refilling: bool = False) -> LandingWindow:
-    """The landing-window call for the trajectory predicted at ``stamp_s``."""
+           stamp_s: float = math.nan, input_age_s: float = 0.0, refilling: bool = False,
+           odds=None) -> LandingWindow:
+    """The landing-window call for the trajectory predicted at ``stamp_s``; ``odds``
+    (:class:`.window_probability.WindowOdds` of ``traj``) gives the announced window its
+    probability, and is needed by the probability rule (``settings.probability_required``)."""
     k = float(settings.k_sigma)
-    base = dict(trust_horizon_s=float(trust_horizon_s), k_sigma=k, stamp_s=float(stamp_s))
+    p_req = settings.probability_required
+    base = dict(trust_horizon_s=float(trust_horizon_s), k_sigma=k, stamp_s=float(stamp_s),
+                probability_required=p_req if p_req > 0 else math.nan)
 
     def red(reason, **kw):
         return LandingWindow(RED, reason, **{**base, **kw})
@@ -218,6 +230,10 @@ def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_
     end = min(float(trust_horizon_s), float(h[-1]))
     if not h[-1] - h[0] >= settings.min_window_s - 1e-9:
         return red(f"forecast {h[-1] - h[0]:.1f} s < minimum window {settings.min_window_s:g} s")
+    if p_req > 0:
+        if odds is None:
+            return red("no window probability: the prediction has no error correlation")
+        return _probability_call(traj, settings, odds, end, base)
     s, binding = slack(traj, settings)
     trusted = wins = inside_intervals(h, s, end)
     if settings.window_rule == TRUSTED_START:  # the countdown may reach beyond the trust
@@ -228,21 +244,73 @@ def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_
     upcoming = (f"next window in {ttw:.1f} s ({length:.1f} s)" if long else
                 f"no {settings.min_window_s:g} s window within {end:.1f} s")
     base["windows"] = tuple(wins)
+    ahead = _probability(odds, long[0] if long else None)
     if not s[0] >= 0:
         lim = settings.limits[int(binding[0])]
         return red(f"{_describe(traj, lim, 0, k)}; {upcoming}", time_to_window_s=ttw,
-                   window_length_s=length, time_to_exceedance_s=0.0)
+                   window_length_s=length, time_to_exceedance_s=0.0, probability=ahead)
     now = trusted[0]
     tte = float(now.end_s - h[0]) if now.end_s < end else math.inf
     if now.length_s >= settings.min_window_s - 1e-9:
         more = f"{tte:.1f} s" if math.isfinite(tte) else f">= {end - h[0]:.1f} s (trusted)"
         return LandingWindow(GREEN, f"within limits for {more}", time_to_window_s=0.0,
-                             window_length_s=now.length_s, time_to_exceedance_s=tte, **base)
+                             window_length_s=now.length_s, time_to_exceedance_s=tte,
+                             probability=_probability(odds, now), **base)
     jlim = settings.limits[int(binding[min(np.searchsorted(h, now.end_s), h.size - 1)])]
     return LandingWindow(AMBER, f"within limits for {tte:.1f} s only (< "
                          f"{settings.min_window_s:g} s; then {jlim.name}); {upcoming}",
                          time_to_window_s=ttw, window_length_s=length,
-                         time_to_exceedance_s=tte, **base)
+                         time_to_exceedance_s=tte, probability=ahead, **base)
+
+
+def _probability(odds, window: Window | None) -> float:
+    if odds is None or window is None:
+        return math.nan
+    return odds.probability(window.start_s, window.end_s)
+
+
+def _probability_call(traj: DeckTrajectory, settings: WindowSettings, odds, end: float,
+                      base: dict) -> LandingWindow:
+    """The probability rule: a window is the longest span from a sub-grid start whose
+    probability is >= ``probability_required`` (within the trust horizon, or for
+    ``trusted_start`` starting within it); green when one of at least ``min_window_s``
+    starts now; amber when the expected motion is inside now but no such window starts now;
+    red when it is outside now."""
+    h0 = float(traj.horizons_s[0])
+    p_req, mw = settings.probability_required, settings.min_window_s
+    starts = odds.horizons_s
+    reach = odds.ends(p_req)
+    if settings.window_rule == TRUSTED:
+        reach = np.minimum(reach, end)
+    with np.errstate(invalid="ignore"):
+        ok = (starts <= end + 1e-9) & (reach - starts >= mw - 1e-9)
+    hit = np.flatnonzero(ok)
+    wins = tuple(Window(float(starts[i]), float(reach[i])) for i in hit)
+    base = {**base, "windows": wins}
+    if hit.size:
+        w = wins[0]
+        ttw, length, prob = w.start_s - h0, w.length_s, odds.probability(w.start_s, w.end_s)
+        upcoming = f"next window in {ttw:.1f} s ({length:.1f} s, P {prob:.2f})"
+    else:
+        ttw, length, prob = math.inf, math.nan, math.nan
+        upcoming = f"no {mw:g} s window with P >= {p_req:g} within {end:.1f} s"
+    s, binding = slack(traj, replace(settings, k_sigma=0.0))
+    if not s[0] >= 0:
+        lim = settings.limits[int(binding[0])]
+        return LandingWindow(RED, f"{_describe(traj, lim, 0, 0.0)}; {upcoming}",
+                             time_to_window_s=ttw, window_length_s=length,
+                             time_to_exceedance_s=0.0, probability=prob, **base)
+    if hit.size and ttw <= 1e-9:
+        tte = length if wins[0].end_s < end - 1e-9 else math.inf
+        more = f"{tte:.1f} s" if math.isfinite(tte) else f">= {end - h0:.1f} s (trusted)"
+        return LandingWindow(GREEN, f"within limits for {more} with P {prob:.2f}",
+                             time_to_window_s=0.0, window_length_s=length,
+                             time_to_exceedance_s=tte, probability=prob, **base)
+    now = inside_intervals(traj.horizons_s, s, end)[0]
+    tte = float(now.end_s - h0) if now.end_s < end else math.inf
+    return LandingWindow(AMBER, f"P(within limits for {mw:g} s) < {p_req:g}; {upcoming}",
+                         time_to_window_s=ttw, window_length_s=length,
+                         time_to_exceedance_s=tte, probability=prob, **base)
 
 
 def _describe(traj: DeckTrajectory, lim: Limit, i: int, k: float) -> str:

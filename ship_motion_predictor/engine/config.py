@@ -171,6 +171,8 @@ class Prediction:
     trust_horizon_s: float | None = None
     analytic_error: MotionCovariance | None = None  #: of the values (pitch without the term)
     rate_error: MotionCovariance | None = None  #: of the rates d/dh (deck velocities)
+    #: the analytic errors across horizons (:class:`.horizon_correlation.HorizonCorrelation`)
+    error_correlation: object | None = None
 
     @property
     def valid(self) -> bool:

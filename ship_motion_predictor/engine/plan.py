@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .config import FORECAST_METHODS, MotionCovariance, StreamingConfig
+from .horizon_correlation import CHANNELS, HorizonCorrelation
 from .wave_forecast import autocovariance, noise_floor_variance
 
 
@@ -178,10 +179,17 @@ def error_covariance(a: ErrorWeights, b: ErrorWeights, m: ErrorMatrices,
         var = _form(a.future, m.R, b.future)
     var = var + _form(a.tail, m.R_tail, b.tail)
     var = var + m.noise_var * np.sum(a.rev * b.rev, axis=1)
-    if same:  # model variance (full causal kernel on the true elevation) for the floor
-        model_var = float(a.full[0] @ m.R @ a.full[0])
-        var = var + (config.model_error_fraction ** 2) * model_var + config.std_floor_rad ** 2
+    if same:
+        model, floor = floor_terms(a, m, config)
+        var = var + model + floor
     return var
+
+
+def floor_terms(a: ErrorWeights, m: ErrorMatrices, config: StreamingConfig) -> tuple:
+    """The variance floor's two terms: (fraction x model std)^2 (the model variance that of
+    the full causal kernel on the true elevation) and std_floor^2."""
+    model_var = float(a.full[0] @ m.R @ a.full[0])
+    return (config.model_error_fraction ** 2) * model_var, config.std_floor_rad ** 2
 
 
 def prediction_variance(plan: Plan, acov: np.ndarray, noise_var: float,
@@ -218,6 +226,7 @@ class Derived:
     heave_std: np.ndarray | None = None  #: (n_h,) analytic heave std, m
     error: MotionCovariance | None = None  #: analytic joint error covariance (with heave)
     rate_error: MotionCovariance | None = None  #: the same of the rates d/dh
+    correlation: HorizonCorrelation | None = None  #: the errors across horizons (lazy)
 
     def apply(self, window: np.ndarray, state: np.ndarray | None):
         """The data path's mat-vecs: theta = W window (+ C x, the hybrid's forecast state) and
@@ -249,5 +258,10 @@ def derive(plan: Plan, model, stats: RecordStatistics, config: StreamingConfig) 
         d.error = motion_covariance(wp, wz, m, config, pitch_var=var)
         d.heave_std = np.sqrt(d.error.heave_var)
         dt = config.grid_dt_s
-        d.rate_error = motion_covariance(wp.rate(dt), wz.rate(dt), m, config)
+        rp, rz = wp.rate(dt), wz.rate(dt)
+        d.rate_error = motion_covariance(rp, rz, m, config)
+        weights = dict(zip(CHANNELS, (wz, wp, rz, rp)))
+        d.correlation = HorizonCorrelation(
+            weights, m, {c: sum(floor_terms(w, m, config)) for c, w in weights.items()},
+            plan.horizons_s.size, dt)
     return d

@@ -31,6 +31,7 @@ def valid_prediction(tk: float, d: Derived, traj: np.ndarray, std: np.ndarray,
         pred.heave_trajectory_m, pred.heave_trajectory_std_m = z, d.heave_std
         pred.pitch_heave_cov = d.error.heave_pitch_cov
         pred.analytic_error, pred.rate_error = d.error, d.rate_error
+        pred.error_correlation = d.correlation
     return pred
 
 

@@ -120,6 +120,9 @@ PARAMS = [
           "clock): /landing_window red, stale", "s", (0.1, 60.0)),
     Param("window_rule", _WINDOW.window_rule, "next window announced: trusted = its minimum "
           "length within the trust horizon; trusted_start = its start", choices=WINDOW_RULES),
+    Param("window_probability", _WINDOW.probability_required, "0: windows by the k_sigma "
+          "margin; in (0, 1): a window is announced when the probability that the motion stays "
+          "within the limits over all of it is at least this", "", (0.0, 0.999)),
     Param("trust_threshold", DEFAULT_TRUST_THRESHOLD, "online relative rms pitch error up to "
           "which a horizon is trusted", "", (0.01, 10.0)),
 ]
@@ -164,7 +167,8 @@ class PredictorSettings:
 #: the deck parameters (a change applies to the next call, no engine rebuild)
 DECK_PARAMS = {"publish_deck", "ramp_x_m", "touchdown_x_m", "pitch_limit_deg",
                "ramp_z_limit_m", "touchdown_z_limit_m", "deck_vz_limit_m_s", "k_sigma",
-               "min_window_s", "stale_after_s", "window_rule", "trust_threshold"}
+               "min_window_s", "stale_after_s", "window_rule", "window_probability",
+               "trust_threshold"}
 #: parameters that need a new engine (everything that changes the numbers)
 IN_USE = {"speed_in_use_m_s", "heading_in_use_deg", "waves_from_in_use_rad"}
 ENGINE_PARAMS = {f.name for f in fields(PredictorSettings)} - IN_USE
@@ -282,4 +286,5 @@ def window_settings(p: dict) -> WindowSettings:
               symmetric("touchdown_z", p["touchdown_z_limit_m"]),
               symmetric("ramp_vz", vz), symmetric("touchdown_vz", vz))
     return WindowSettings(limits=limits, k_sigma=p["k_sigma"], min_window_s=p["min_window_s"],
-                          stale_after_s=p["stale_after_s"], window_rule=p["window_rule"])
+                          stale_after_s=p["stale_after_s"], window_rule=p["window_rule"],
+                          probability_required=p["window_probability"])
