@@ -82,7 +82,7 @@ def test_frame_histories_forecast_band_and_lagged_prediction():
     assert lx.max() == pytest.approx(0.0) and lx.size > 500
     np.testing.assert_allclose(ly, -RAMP.x_m * pitch_at(now + lx), atol=1e-3)
     fx, fm, lo, hi = (np.array(c, float) for c in f["pitch"]["forecast"])
-    assert fx[0] == 0.0 and fx[-1] == pytest.approx(12.0)
+    assert fx[0] == 0.0 and fx[-1] == pytest.approx(9.0)  # the call's trust horizon (< 12 s)
     sd = math.degrees(math.radians(0.05)) + 0.02 * fx
     np.testing.assert_allclose(hi - fm, 2.0 * sd, atol=2e-4)
     np.testing.assert_allclose(fm - lo, 2.0 * sd, atol=2e-4)
@@ -110,6 +110,149 @@ def test_frame_fails_closed_when_inputs_are_stale_or_missing():
     assert st.snapshot(wall_s=11.4)["window"]["state"] == "red"
 
 
+def _fed(config=None, horizons=HORIZONS, t=T0):
+    st = DisplayState(config or DisplayConfig())
+    th = pitch_at(t + horizons)
+    pos = np.zeros((horizons.size, 6))
+    pos[:, 0], pos[:, 2] = th, -RAMP.x_m * th
+    st.on_trajectory(t, horizons, JOINT_NAMES, pos, np.full(pos.shape, 1e-3), wall_s=1.0)
+    return st
+
+
+def _call(trust_s, stamp_s=T0, **extra):
+    values = CALLS["green"].values()
+    values.update(trust_horizon_s=str(trust_s), stamp_s=str(stamp_s), **extra)
+    return values
+
+
+@pytest.mark.parametrize("trust, stamp, end", [
+    (9.0, T0, 9.0),           # cut at the trust horizon
+    (4.0, T0 - 1.5, 2.5),     # measured from the call's instant, which is older
+    (30.0, T0, 12.0),         # the forecast ends first
+    ("inf", T0, 12.0),
+    ("nan", T0, None),        # no trust horizon: nothing drawn
+    (0.5, T0 - 2.0, None),    # the trust horizon is already past
+])
+def test_forecast_is_drawn_to_the_trust_horizon_never_beyond(trust, stamp, end):
+    st = _fed()
+    st.on_window(_call(trust, stamp), 0, "", wall_s=1.0)
+    f = st.snapshot(wall_s=1.1)
+    for part in ("pitch", "ramp"):
+        x, v, lo, hi = (np.array(c, float) for c in f[part]["forecast"])
+        assert x.size == v.size == lo.size == hi.size
+        if end is None:
+            assert x.size == 0 and f["forecast_end_s"] is None
+            continue
+        assert x[-1] == pytest.approx(end) and f["forecast_end_s"] == pytest.approx(end)
+        assert x.size == round(end / DT) + 1 and np.all(np.isfinite(lo) & np.isfinite(hi))
+    if isinstance(trust, float) and math.isfinite(trust):
+        assert f["trust_end_s"] == pytest.approx(stamp + trust - T0)
+
+
+def test_no_forecast_without_a_call_or_with_a_stale_one():
+    st = _fed()
+    f = st.snapshot(wall_s=1.1)
+    assert f["pitch"]["forecast"][0] == [] and f["trust_end_s"] is None
+    st.on_window(_call(9.0), 0, "", wall_s=1.0)
+    assert len(st.snapshot(wall_s=1.5)["pitch"]["forecast"][0]) == 91
+    late = st.snapshot(wall_s=2.5)  # the call is 1.5 s old (> stale_after_s 1 s)
+    assert late["window"]["stale"] and late["ramp"]["forecast"][0] == []
+
+
+def test_horizons_to_60_s_through_the_contract_message():
+    from ship_motion_predictor.deck.deck_points import DeckTrajectory
+    from ship_motion_predictor.nodes.deck_messages import trajectory_arrays, trajectory_message
+
+    h = np.arange(601) * DT
+    th = pitch_at(T0 + h)
+    pos = np.zeros((h.size, 6))
+    pos[:, 0], pos[:, 2] = th, -RAMP.x_m * th
+    sd = np.full(pos.shape, math.radians(0.1))
+    arrays = trajectory_arrays(trajectory_message(DeckTrajectory(h, JOINT_NAMES, pos, sd), T0))
+    for forecast_s, n in ((60.0, 601), (DisplayConfig().forecast_s, 121)):
+        st = DisplayState(DisplayConfig(forecast_s=forecast_s))
+        st.on_trajectory(*arrays, wall_s=1.0)
+        st.on_window(_call("inf"), 0, "", wall_s=1.0)
+        f = st.snapshot(wall_s=1.0)
+        x, v, lo, hi = (np.array(c, float) for c in f["pitch"]["forecast"])
+        assert f["forecast_s"] == forecast_s and x.size == n
+        assert x[-1] == pytest.approx(forecast_s, abs=1e-6)
+        np.testing.assert_allclose(v, np.degrees(pitch_at(T0 + x)), atol=1e-4)
+        np.testing.assert_allclose(hi - lo, 4 * 0.1, atol=2e-4)
+        rx, rz = (np.array(c, float) for c in f["ramp"]["forecast"][:2])
+        np.testing.assert_allclose(rz, -RAMP.x_m * pitch_at(T0 + rx), atol=1e-3)
+
+
+@pytest.mark.parametrize("texts, shown", [
+    ({"probability": "0.93", "probability_required": "0.9"}, (0.93, 0.9)),
+    ({"probability": "0.5"}, (0.5, None)),
+    ({"probability": "nan", "probability_required": "0.9"}, (None, 0.9)),
+    ({}, (None, None)),
+    ({"probability": "1.5", "probability_required": "x"}, (None, None)),  # not a probability
+])
+def test_probability_of_the_call(texts, shown):
+    st = _fed()
+    st.on_window(_call(9.0, **texts), 0, "", wall_s=1.0)
+    w = st.snapshot(wall_s=1.2)["window"]
+    assert (w["probability"], w["probability_required"]) == shown
+    stale = st.snapshot(wall_s=3.0)["window"]
+    assert stale["stale"] and stale["probability"] is None  # a stale call shows none
+
+
+def _predictor_status(radar=None, name="predictor: prediction"):
+    """(name, key value texts) of the predictor's /diagnostics status, as it formats them."""
+    from types import SimpleNamespace
+
+    from ship_motion_predictor.nodes.common import Diagnostics
+    from ship_motion_predictor.nodes.predictor_messages import radar_values
+    from ship_motion_predictor.radar_checks import ScanValidator
+
+    values = {"validity": "valid", "method": "radar" if radar else "fir"}
+    values.update(radar_values(radar, ScanValidator()))
+    st = Diagnostics.status(SimpleNamespace(hardware_id="ship_motion_predictor"), name, 0,
+                            "valid", values)
+    return st.name, {kv.key: kv.value for kv in st.values}
+
+
+def _radar(age_s=1.2, gain=0.97, active=True, coverage=0.874):
+    from ship_motion_predictor.engine.radar_method import RadarStatus
+
+    return RadarStatus(age_s=age_s, scans_used=12, coverage=coverage, gain=gain,
+                       trust_horizon_s=20.0, active=active)
+
+
+def test_radar_line_from_the_predictor_status():
+    cfg = DisplayConfig()
+    assert cfg.radar_stale_after_s == pytest.approx(7.5)
+    st = _fed(cfg)
+    assert st.snapshot(wall_s=1.0)["radar"]["present"] is False  # nothing received
+    st.on_diagnostics([("lso_display: server", {"radar_age_s": "0.1"}), _predictor_status(
+        _radar())], wall_s=10.0)
+    r = st.snapshot(wall_s=10.3)["radar"]
+    assert r["present"] and not r["stale"] and r["active"]
+    assert r["age_s"] == pytest.approx(1.5) and r["coverage"] == pytest.approx(0.874)
+    assert r["gain"] == pytest.approx(0.97) and r["scans_used"] == 12
+    assert r["trust_horizon_s"] == pytest.approx(20.0)
+    # the scan ages on the wall clock while the predictor says nothing: stale past 7.5 s
+    assert st.snapshot(wall_s=16.2)["radar"]["stale"] is False
+    old = st.snapshot(wall_s=16.4)["radar"]
+    assert old["stale"] and old["age_s"] == pytest.approx(7.6) and old["active"] is False
+    st.on_diagnostics([_predictor_status(_radar(age_s=8.0))], wall_s=20.0)
+    assert st.snapshot(wall_s=20.0)["radar"]["stale"]
+    st.on_diagnostics([_predictor_status(_radar(age_s=math.nan, gain=None, active=False))],
+                      wall_s=21.0)
+    r = st.snapshot(wall_s=21.0)["radar"]
+    assert r["present"] and r["stale"] and r["age_s"] is None and r["gain"] is None
+    st.on_diagnostics([("other: status", {})], wall_s=22.0)  # not the predictor: kept
+    assert st.snapshot(wall_s=22.0)["radar"]["present"]
+    st.on_diagnostics([_predictor_status(None)], wall_s=23.0)  # method fir: no radar
+    assert st.snapshot(wall_s=23.0)["radar"] == {"present": False, "stale": False,
+                                                 "stale_after_s": 7.5}
+    st = _fed(DisplayConfig(radar_stale_after_s=2.0))
+    st.on_diagnostics([_predictor_status(_radar(age_s=2.5), name="pred2: prediction")], 1.0)
+    assert st.snapshot(wall_s=1.0)["radar"]["stale"]
+
+
 def test_measured_heave_enters_the_ramp_motion():
     st = DisplayState(DisplayConfig())
     for k in range(100):
@@ -123,7 +266,9 @@ def test_measured_heave_enters_the_ramp_motion():
 
 # ----------------------------------------------------------- the node in a browser
 class FakePredictor:
-    """Publishes /deck_motion_trajectory, /landing_window and /ship/imu at 10 Hz."""
+    """Publishes /deck_motion_trajectory, /landing_window, /ship/imu and the predictor's
+    /diagnostics status at 10 Hz (``radar``: its RadarStatus or None; ``probability``: extra
+    /landing_window key values)."""
 
     def __init__(self, probe):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -136,7 +281,10 @@ class FakePredictor:
         self.pub_traj = n.create_publisher(JointTrajectory, "/deck_motion_trajectory", rel)
         self.pub_window = n.create_publisher(DiagnosticArray, "/landing_window", rel)
         self.pub_imu = n.create_publisher(Imu, "/ship/imu", qos_profile_sensor_data)
+        self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", rel)
         self.state = "red"
+        self.radar = None
+        self.probability = {}
         self.publishing = True
         self.k = 0
         self._stop = threading.Event()
@@ -156,6 +304,7 @@ class FakePredictor:
         from dataclasses import replace
 
         from conftest import stamp_header
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         from sensor_msgs.msg import Imu
 
         from ship_motion_predictor.deck.deck_points import DeckTrajectory
@@ -164,7 +313,15 @@ class FakePredictor:
         pos, sd = fake_trajectory(t)
         traj = DeckTrajectory(HORIZONS, JOINT_NAMES, pos, sd)
         self.pub_traj.publish(trajectory_message(traj, t))
-        self.pub_window.publish(window_message(replace(CALLS[self.state], stamp_s=t), t))
+        window = window_message(replace(CALLS[self.state], stamp_s=t), t)
+        window.status[0].values.extend(KeyValue(key=k, value=v)
+                                       for k, v in self.probability.items())
+        self.pub_window.publish(window)
+        diag = DiagnosticArray()
+        diag.status = [DiagnosticStatus(name=name, values=[KeyValue(key=k, value=v)
+                                                           for k, v in values.items()])
+                       for name, values in [_predictor_status(self.radar)]]
+        self.pub_diag.publish(diag)
         imu = stamp_header(Imu(), t, "base_link")
         th = float(pitch_at(t))
         imu.orientation.y, imu.orientation.w = math.sin(th / 2), math.cos(th / 2)
@@ -252,7 +409,7 @@ def test_node_serves_page_vendored_files_and_frames(start_display):
     import json
     import urllib.request
 
-    display = start_display("--ros-args", "-p", "port:=0")
+    display = start_display("--ros-args", "-p", "port:=0", "-p", "forecast_s:=60.0")
     url = _display_url(display)
     page = urllib.request.urlopen(url, timeout=5).read().decode()
     assert "uPlot.iife.min.js" in page and 'id="stoplight"' in page
@@ -262,6 +419,7 @@ def test_node_serves_page_vendored_files_and_frames(start_display):
     assert b"MIT License" in lic
     frame = json.loads(urllib.request.urlopen(url + "snapshot.json", timeout=5).read())
     assert frame["window"]["state"] == "red" and frame["window"]["stale"]  # nothing received
+    assert frame["forecast_s"] == 60.0 and frame["radar"]["present"] is False
     port = url.rstrip("/").rsplit(":", 1)[1]
     second = start_display("--ros-args", "-p", f"port:={port}")
     assert second.proc.wait(30) == 2
@@ -334,4 +492,83 @@ def _check_charts_drawn(page):
         counts = page.evaluate(f"window.lsoCharts.{key}.data.slice(1).map("
                                f"s => s.filter(v => v != null).length)")
         measured, lagged, forecast, lo, hi = counts
-        assert measured > 50 and forecast == lo == hi == HORIZONS.size and lagged > 5, counts
+        # cut at the trust horizon 9 s of the call (the call may be 0.1 s older)
+        assert measured > 50 and forecast == lo == hi and 89 <= forecast <= 91, counts
+        assert lagged > 5, counts
+
+
+def _cyan_pixels(page, key):
+    """Forecast-coloured pixels of a chart (below the line labels) between now and the TRUST
+    line, and right of it: the line and band are cut at the trust horizon."""
+    return page.evaluate(f"""(() => {{
+        const u = window.lsoCharts.{key}, f = window.lsoFrame(), c = u.ctx.canvas;
+        const d = devicePixelRatio, img = u.ctx.getImageData(0, 0, c.width, c.height).data;
+        const now = Math.round(u.valToPos(0, "x", true));
+        const trust = Math.round(u.valToPos(f.trust_end_s, "x", true));
+        const right = Math.round(u.bbox.left + u.bbox.width);
+        const top = Math.round(u.bbox.top + 20 * d);
+        const bottom = Math.round(u.bbox.top + u.bbox.height);
+        const cyan = (x, y) => {{ const i = 4 * (y * c.width + x);
+            return img[i + 3] > 0 && img[i] < 130 && img[i + 1] > 150 && img[i + 2] > 200; }};
+        let before = 0, after = 0;
+        for (let y = top; y < bottom; y++) {{
+            for (let x = now + 4 * d; x < trust - 3 * d; x++) before += cyan(x, y);
+            for (let x = trust + 4 * d; x < right; x++) after += cyan(x, y);
+        }}
+        return [before, after, f.trust_end_s, f.forecast_end_s]; }})()""")
+
+
+@pytest.mark.ros
+def test_page_cuts_the_forecast_and_shows_probability_and_radar(start_display):
+    sync_api = _browser_or_skip()
+    from test_predictor_node import RosProbe
+
+    probe = RosProbe("fake_predictor")
+    fake = FakePredictor(probe)
+    fake.state = "green"
+    fake.probability = {"probability": "0.93", "probability_required": "0.9"}
+    fake.radar = _radar(age_s=1.0)
+    display = start_display("--ros-args", "-p", "port:=0")
+    try:
+        url = _display_url(display)
+        with sync_api.sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1600, "height": 900})
+            page.goto(url)
+            page.wait_for_function("window.lsoStats && window.lsoStats.messages > 10",
+                                   timeout=20000)
+            for key in ("pitch", "ramp"):
+                before, after, trust, end = _cyan_pixels(page, key)
+                assert 8.85 <= trust <= 9.0 + 1e-6 and trust - 0.15 <= end <= trust + 1e-6
+                assert before > 500 and after == 0, (key, before, after)
+                xs = page.evaluate(f"window.lsoCharts.{key}.data[0].filter((x, i) =>"
+                                   f" window.lsoCharts.{key}.data[3][i] != null)")
+                assert max(xs) <= trust + 1e-6
+            assert page.inner_text("#p-value") == "P 0.93"
+            assert page.inner_text("#p-required") == "need 0.90"
+            assert page.is_visible("#probability")
+            assert "87 %" in page.inner_text("#radar-text")
+            assert "gain 0.97" in page.inner_text("#radar-text")
+            assert "look-ahead on" in page.inner_text("#radar-text")
+            assert page.get_attribute("#radar", "class") == "input fresh"
+            assert page.inner_text("#radar-age") == "1.0 s"
+            fake.radar = _radar(age_s=9.0)  # 3.6 rotations old: stale, red
+            page.wait_for_function("document.getElementById('radar').className"
+                                   " === 'input stale'", timeout=2000)
+            assert "probe only" in page.inner_text("#radar-text")
+            fake.radar = None  # method fir: no radar
+            page.wait_for_function("document.getElementById('radar-text').textContent"
+                                   " === 'no radar'", timeout=2000)
+            fake.probability = {"probability": "nan"}  # no window announced: no probability
+            page.wait_for_function("document.getElementById('probability').hidden", timeout=2000)
+            fake.probability = {"probability": "0.41", "probability_required": "0.9"}
+            page.wait_for_function("!document.getElementById('probability').hidden",
+                                   timeout=2000)
+            assert page.inner_text("#p-value") == "P 0.41"
+            assert "below" in page.get_attribute("#probability", "class")
+            if os.environ.get("LSO_DISPLAY_SCREENSHOT"):
+                page.screenshot(path=os.environ["LSO_DISPLAY_SCREENSHOT"])
+            browser.close()
+    finally:
+        fake.close()
+        probe.close()

@@ -3,13 +3,16 @@
 Inputs (SI, data stamps in s, wall times from a monotonic clock):
 * measured pitch (``/ship/imu``), optionally measured heave (simulation truth),
 * deck trajectories (``/deck_motion_trajectory``: horizons, joint names, values, std),
-* landing-window calls (``/landing_window`` key values).
+* landing-window calls (``/landing_window`` key values),
+* the predictor's ``/diagnostics`` status (its radar line, :mod:`.radar`).
 
 :meth:`DisplayState.snapshot` gives one JSON-ready frame: time axis relative to the newest data
 stamp ("now" = 0), the last ``history_s`` of measured pitch and ramp motion, the prediction made
-``prediction_lag_s`` earlier over it, the forecast 0..``forecast_s`` with its +-k sigma band,
-the limits, the stoplight (forced red when the window or trajectory input is stale: the
-display fails closed too), the trust horizon and each input's age.
+``prediction_lag_s`` earlier over it, the forecast 0..``forecast_s`` with its +-k sigma band
+drawn only up to the call's trust horizon (nothing beyond it; nothing while no trust horizon is
+known), the limits, the stoplight (forced red when the window or trajectory input is stale:
+the display fails closed too), the trust horizon, the call's probability, the radar line
+(:mod:`.radar`) and each input's age.
 
 Measured ramp motion: without a heave measurement (a real ship's /ship/imu has none) it is the
 pitch part -x_ramp theta; with ``on_heave`` (e.g. /sim/heave) it is z - x_ramp theta.
@@ -26,6 +29,7 @@ import numpy as np
 
 from ..deck.deck_points import RAMP
 from ..deck.landing_window import DEFAULT_LIMITS, RED
+from .radar import DEFAULT_RADAR_STALE_AFTER_S, predictor_values, radar_frame, radar_reading
 
 _DEFAULT = {lim.name: lim for lim in DEFAULT_LIMITS}
 
@@ -41,6 +45,7 @@ class DisplayConfig:
     pitch_limit_deg: tuple = (math.degrees(_DEFAULT["pitch"].lower),
                               math.degrees(_DEFAULT["pitch"].upper))
     ramp_z_limit_m: tuple = (_DEFAULT["ramp_z"].lower, _DEFAULT["ramp_z"].upper)
+    radar_stale_after_s: float = DEFAULT_RADAR_STALE_AFTER_S  #: radar scan age shown stale
 
 
 def _series(*cols, digits=4) -> list:
@@ -63,6 +68,7 @@ class DisplayState:
         self._lagged = deque()  # (target stamp, pitch, pitch std, ramp z, ramp z std)
         self._traj = None  # (stamp, horizons, {name: (values, std)})
         self._window = None  # (values dict, level, message)
+        self._radar = None  # (radar reading or None, wall time received)
         self._wall = {"trajectory": None, "window": None, "imu": None}
         self.frames = 0
 
@@ -103,6 +109,14 @@ class DisplayState:
             self._window = (dict(values), int(level), message)
             self._wall["window"] = wall_s
 
+    def on_diagnostics(self, statuses, wall_s: float) -> None:
+        """``(name, key values)`` of one /diagnostics message; the predictor's status sets
+        the radar line (other statuses are ignored)."""
+        values = predictor_values(statuses)
+        if values is not None:
+            with self._lock:
+                self._radar = (radar_reading(values), wall_s)
+
     def _trim(self, buf: deque, newest: float) -> None:
         """Drop what is older than the chart needs; a jump back in time (a bag played again)
         starts the history afresh."""
@@ -127,7 +141,7 @@ class DisplayState:
             pitch = np.array(self._pitch, dtype=float).reshape(-1, 2)
             heave = np.array(self._heave, dtype=float).reshape(-1, 2)
             lagged = np.array(self._lagged, dtype=float).reshape(-1, 5)
-            traj, window = self._traj, self._window
+            traj, window, radar = self._traj, self._window, self._radar
             ages = {k: (wall_s - v if v is not None else math.inf)
                     for k, v in self._wall.items()}
             self.frames += 1
@@ -154,15 +168,22 @@ class DisplayState:
                         "lagged": _series(lg[:, 0] - now, lg[:, 1] * deg)}
         out["ramp"] = {"measured": _series(pm[:, 0] - now, ramp),
                        "lagged": _series(lg[:, 0] - now, lg[:, 3])}
-        out["pitch"]["forecast"], out["ramp"]["forecast"] = self._forecast(traj, now)
-        out["window"] = self._stoplight(window, ages, c.stale_after_s)
+        out["window"] = w = self._stoplight(window, ages, c.stale_after_s)
+        out["trust_end_s"] = trust_end = _trust_end(w, traj, now)
+        out["pitch"]["forecast"], out["ramp"]["forecast"] = self._forecast(traj, now, trust_end)
+        out["forecast_end_s"] = (out["pitch"]["forecast"][0] or [None])[-1]
+        reading, since = (radar[0], wall_s - radar[1]) if radar else (None, 0.0)
+        out["radar"] = radar_frame(reading, since, c.radar_stale_after_s)
         return out
 
-    def _forecast(self, traj, now: float):
-        if traj is None:
+    def _forecast(self, traj, now: float, trust_end):
+        """Forecast columns (x from now, value, value -+ k sigma) for 0..forecast_s, cut at
+        ``trust_end`` (x of the trust horizon; "inf" none, None unknown: nothing drawn)."""
+        if traj is None or trust_end is None:
             return _series([], [], [], []), _series([], [], [], [])
         stamp, h, cols = traj
-        sel = h <= self.config.forecast_s + 1e-9
+        limit = math.inf if trust_end == "inf" else trust_end
+        sel = (h <= self.config.forecast_s + 1e-9) & (stamp + h - now <= limit + 1e-6)
         x = stamp + h[sel] - now
         k = self.config.band_k
         res = []
@@ -179,23 +200,43 @@ class DisplayState:
             values, level, message = {}, 2, "no landing-window call received"
         else:
             values, level, message = window
-        out = {k: values.get(k) for k in ("state", "reason", "time_to_window_s",
-                                          "window_length_s", "time_to_exceedance_s",
-                                          "trust_horizon_s", "k_sigma", "stamp_s")}
-        for k in ("time_to_window_s", "window_length_s", "time_to_exceedance_s",
-                  "trust_horizon_s", "k_sigma", "stamp_s"):
+        out = {k: values.get(k) for k in ("state", "reason") + _NUMBERS + _PROBABILITIES}
+        for k in _NUMBERS:
             out[k] = _number(out[k])
+        for k in _PROBABILITIES:  # shown only when a finite probability in [0, 1]
+            p = _number(out[k])
+            out[k] = p if isinstance(p, float) and 0.0 <= p <= 1.0 else None
         out["level"] = level
         out["reason"] = out["reason"] or message
         out["stale"] = bool(stale)
         if stale:
             worst = max(ages[name] for name in stale)
-            out.update(state=RED, level=2, reason=(
+            out.update(state=RED, level=2, probability=None, probability_required=None, reason=(
                 f"NO-GO: {' and '.join(stale)} input stale "
                 + (f"({worst:.1f} s)" if math.isfinite(worst) else "(never received)")))
         elif out["state"] not in ("green", "amber", "red"):
             out.update(state=RED, level=2, reason=f"unknown state {out['state']!r}")
         return out
+
+
+_NUMBERS = ("time_to_window_s", "window_length_s", "time_to_exceedance_s", "trust_horizon_s",
+            "k_sigma", "stamp_s")
+_PROBABILITIES = ("probability", "probability_required")
+
+
+def _trust_end(window: dict, traj, now: float):
+    """x (s from now) of the call's trust horizon, measured from the call's stamp (else the
+    trajectory's, else now); "inf" for an unlimited one, None while none is known (no call,
+    or a stale one: it trusts nothing)."""
+    trust = window["trust_horizon_s"]
+    if trust is None or trust == "-inf" or window["stale"]:
+        return None
+    if trust == "inf":
+        return "inf"
+    base = window["stamp_s"]
+    if not isinstance(base, float):
+        base = traj[0] if traj is not None else now
+    return round(base + trust - now, 6)
 
 
 def _number(text):

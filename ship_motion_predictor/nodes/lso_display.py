@@ -11,7 +11,13 @@ Inputs (the deck topic contract, docs/interfaces.md):
     ``/landing_window`` diagnostic_msgs/msg/DiagnosticArray, reliable depth 10: the status
         named ``landing_window`` (level OK / WARN / ERROR = green / amber / red; key values
         state, reason, time_to_window_s, window_length_s, time_to_exceedance_s,
-        trust_horizon_s, k_sigma, stamp_s).
+        trust_horizon_s, k_sigma, stamp_s; optional probability, probability_required).
+        The forecast is drawn only up to the trust horizon; the probability ("P 0.93") is
+        shown beside the countdown when it is a number in [0, 1].
+    ``/diagnostics`` diagnostic_msgs/msg/DiagnosticArray, reliable depth 10: the predictor's
+        status ``<name>: prediction``; its ``radar_*`` values (method radar) make the radar
+        line (scan age, coverage, gain, look-ahead active; stale beyond
+        ``radar_stale_after_s``), "no radar" without them.
     ``/ship/imu`` sensor_msgs/msg/Imu, best effort: measured pitch asin(2(w y - z x)).
     ``heave_topic`` (optional, e.g. ``/sim/heave`` in simulation) geometry_msgs/PointStamped
         point.z: measured heave, so the measured ramp motion is z - x theta rather than its
@@ -39,6 +45,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..deck.deck_points import RAMP
 from ..deck.landing_window import DEFAULT_LIMITS
+from ..display.radar import DEFAULT_RADAR_STALE_AFTER_S
 from ..display.state import DisplayConfig, DisplayState
 from ..physics.rotations import pitch_from_quaternion
 from .common import ConfigError, Diagnostics, NodeBase, Param, declare, run_node
@@ -70,6 +77,9 @@ PARAMS = [
           "landing-window logic's", "m", (0.01, 100.0), read_only=True),
     Param("heave_topic", "", "optional measured heave (PointStamped point.z, e.g. /sim/heave); "
           "empty = the measured ramp is the pitch part -x theta", read_only=True),
+    Param("radar_stale_after_s", DEFAULT_RADAR_STALE_AFTER_S, "the radar line is stale (red) "
+          "when the newest scan used is older than this (3 rotations of 2.5 s)", "s",
+          (0.1, 600.0), read_only=True),
     Param("diagnostics_period_s", 1.0, "period of /diagnostics (wall clock)", "s", (0.1, 60.0),
           read_only=True),
 ]
@@ -84,7 +94,8 @@ class LsoDisplayNode(NodeBase):
             prediction_lag_s=p["prediction_lag_s"], stale_after_s=p["stale_after_s"],
             band_k=p["band_k"], ramp_x_m=p["ramp_x_m"],
             pitch_limit_deg=(-p["pitch_limit_deg"], p["pitch_limit_deg"]),
-            ramp_z_limit_m=(-p["ramp_z_limit_m"], p["ramp_z_limit_m"])))
+            ramp_z_limit_m=(-p["ramp_z_limit_m"], p["ramp_z_limit_m"]),
+            radar_stale_after_s=p["radar_stale_after_s"]))
         from ..display.server import DisplayServer  # aiohttp: only where it is needed
 
         self.server = DisplayServer(self.state.snapshot, p["bind_address"], p["port"],
@@ -96,6 +107,7 @@ class LsoDisplayNode(NodeBase):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory, reliable)
         self.create_subscription(DiagnosticArray, WINDOW_TOPIC, self._on_window, reliable)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, reliable)
         self.create_subscription(Imu, "/ship/imu", self._on_imu, qos_profile_sensor_data)
         if p["heave_topic"]:
             self.create_subscription(PointStamped, p["heave_topic"], self._on_heave, reliable)
@@ -119,6 +131,10 @@ class LsoDisplayNode(NodeBase):
         status = window_status(msg)
         if status is not None:
             self.state.on_window(*status, wall_s=time.monotonic())
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.state.on_diagnostics([(st.name, {kv.key: kv.value for kv in st.values})
+                                   for st in msg.status], time.monotonic())
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation

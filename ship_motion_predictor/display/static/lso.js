@@ -1,6 +1,7 @@
 // LSO display page: frames arrive over /ws (DisplayState.snapshot, ~10 per second).
 // x axis: seconds from the newest data instant (now = 0): measured history to the left,
-// forecast to the right.  The page fails closed: no frame for LINK_TIMEOUT_S -> NO-GO.
+// forecast to the right, drawn only up to the trust horizon (the frame is cut there; beyond
+// it a faint UNTRUSTED span).  The page fails closed: no frame for LINK_TIMEOUT_S -> NO-GO.
 "use strict";
 
 const LINK_TIMEOUT_S = 1.0;
@@ -8,6 +9,7 @@ const COLORS = {
   measured: "#eef3f8", lagged: "#ffb020", forecast: "#4cc9f0", band: "rgba(76,201,240,0.20)",
   bandEdge: "rgba(76,201,240,0.45)", limit: "#ff3b30", grid: "#17212b", axis: "#7f8fa0",
   now: "#eef3f8", trust: "#4cc9f0", window: "rgba(34,211,107,0.16)",
+  untrusted: "rgba(127,143,160,0.08)", untrustedText: "rgba(127,143,160,0.55)",
 };
 const stats = window.lsoStats = { messages: 0, firstAt: null, lastAt: null, state: null, frame: null };
 let frame = null;      // newest frame
@@ -48,7 +50,7 @@ function makeChart(el, key) {
       { label: "+k sigma", stroke: COLORS.bandEdge, width: 1, spanGaps: true, points: { show: false } },
     ],
     bands: [{ series: [5, 4], fill: COLORS.band }],
-    hooks: { drawClear: [(u) => drawWindow(u)], draw: [overlay] },
+    hooks: { drawClear: [(u) => { drawUntrusted(u); drawWindow(u); }], draw: [overlay] },
   };
   const u = new uPlot(opts, [[], [], [], [], [], []], el);
   new ResizeObserver(() => u.setSize({ width: el.clientWidth, height: el.clientHeight })).observe(el);
@@ -86,6 +88,22 @@ function drawWindow(u) {  // announced window: a green span behind the lines
   ctx.restore();
 }
 
+function drawUntrusted(u) {  // beyond the trust horizon: no line, no band, a faint span
+  if (!frame || frame.trust_end_s === "inf") return;
+  const x0 = Math.max(0, frame.trust_end_s ?? 0);
+  if (x0 >= frame.forecast_s) return;
+  const ctx = u.ctx, top = u.bbox.top, h = u.bbox.height;
+  const a = u.valToPos(x0, "x", true), b = u.valToPos(frame.forecast_s, "x", true);
+  ctx.save();
+  ctx.fillStyle = COLORS.untrusted;
+  ctx.fillRect(a, top, Math.max(1, b - a), h);
+  ctx.fillStyle = COLORS.untrustedText; ctx.font = `${11 * devicePixelRatio}px DejaVu Sans, sans-serif`;
+  ctx.textAlign = "right";
+  if (ctx.measureText("UNTRUSTED").width + 12 * devicePixelRatio < b - a)
+    ctx.fillText("UNTRUSTED", b - 6 * devicePixelRatio, top + h - 8 * devicePixelRatio);
+  ctx.restore();
+}
+
 function vline(u, x, color, dash, label) {
   const ctx = u.ctx, px = u.valToPos(x, "x", true);
   if (px < u.bbox.left || px > u.bbox.left + u.bbox.width) return;
@@ -110,9 +128,8 @@ function drawOverlay(u, key) {
   }
   ctx.restore();
   vline(u, 0, COLORS.now, [], "NOW");
-  const w = frame.window;
-  if (w && w.trust_horizon_s !== null && w.trust_horizon_s !== "inf")
-    vline(u, callOffset() + w.trust_horizon_s, COLORS.trust, [3 * devicePixelRatio, 4 * devicePixelRatio], "TRUST");
+  if (typeof frame.trust_end_s === "number")
+    vline(u, frame.trust_end_s, COLORS.trust, [3 * devicePixelRatio, 4 * devicePixelRatio], "TRUST");
 }
 
 function chartData(part) {
@@ -138,6 +155,27 @@ function countdown(label, value, sub) {
   $("countdown-sub").innerHTML = sub || "&nbsp;";
 }
 
+function probability(w) {  // "P 0.93" beside the countdown; nothing without a probability
+  const p = w && !w.stale ? w.probability : null, el = $("probability");
+  el.hidden = p === null || p === undefined;
+  if (el.hidden) return;
+  const need = w.probability_required;
+  $("p-value").textContent = `P ${p.toFixed(2)}`;
+  $("p-required").textContent = need === null || need === undefined ? "" : `need ${need.toFixed(2)}`;
+  el.classList.toggle("below", need !== null && need !== undefined && p < need);
+}
+
+function radarLine(r) {  // one line: newest scan's age, coverage, gain, look-ahead active
+  const el = $("radar");
+  el.className = "input " + (!r || !r.present ? "none" : r.stale ? "stale" : r.active ? "fresh" : "idle");
+  if (!r || !r.present) { $("radar-text").textContent = "no radar"; $("radar-age").textContent = ""; return; }
+  const cov = r.coverage === null ? "--" : `${Math.round(100 * r.coverage)} %`;
+  const gain = r.gain === null ? "--" : r.gain.toFixed(2);
+  $("radar-text").textContent = `radar ${cov} \u00b7 gain ${gain} \u00b7 ${r.active ? "look-ahead on" : "probe only"}`;
+  $("radar-age").textContent = r.age_s === null ? "no scan" : `${r.age_s.toFixed(1)} s`;
+  el.title = r.stale ? `newest scan used older than ${r.stale_after_s} s` : "";
+}
+
 function seconds(v) {
   if (v === null || v === undefined) return "--";
   if (v === "inf") return "\u221e";
@@ -159,6 +197,8 @@ function renderPanel() {
   else if (w.time_to_window_s === "inf" || w.time_to_window_s === null)
     countdown("NEXT WINDOW", "NONE", "within the trusted forecast");
   else countdown("NEXT WINDOW IN", seconds(left(w.time_to_window_s)), `length ${fmt(w.window_length_s)} s`);
+  probability(w);
+  radarLine(frame.radar);
   $("trust").textContent = w.trust_horizon_s === null ? "--" : `${fmt(w.trust_horizon_s)} s`;
   $("ksigma").textContent = w.k_sigma === null ? "--" : `${fmt(w.k_sigma, 1)} \u03c3`;
   $("call-age").textContent = w.stamp_s === null ? "--" : `${fmt(late)} s before now`;
@@ -214,10 +254,12 @@ setInterval(() => {  // fail closed when the frames stop
     setLink(false);
     setStoplight("red", true, "NO-GO: display link lost (no data from the lso_display node)");
     countdown("NO-GO", "LINK", "no frames from the display server");
+    probability(null);
   }
 }, 250);
 
 charts.pitch = makeChart($("chart-pitch"), "pitch");
 charts.ramp = makeChart($("chart-ramp"), "ramp");
 window.lsoCharts = charts;
+window.lsoFrame = () => frame;
 connect();
