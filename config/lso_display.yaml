@@ -11,7 +11,7 @@ lso_display:
     update_rate_hz: 10.0
     # measured history shown left of now [s], range [5, 600] (read-only: fixed at start-up)
     history_s: 60.0
-    # forecast shown right of now [s], range [1, 60] (read-only: fixed at start-up)
+    # forecast shown right of now (drawn only up to the trust horizon) [s], range [1, 60] (read-only: fixed at start-up)
     forecast_s: 12.0
     # draw the prediction made this long ago over the measured motion [s], range [0, 60] (read-only: fixed at start-up)
     prediction_lag_s: 6.0
@@ -27,5 +27,7 @@ lso_display:
     ramp_z_limit_m: 1.25
     # optional measured heave (PointStamped point.z, e.g. /sim/heave); empty = the measured ramp is the pitch part -x theta (read-only: fixed at start-up)
     heave_topic: ""
+    # the radar line is stale (red) when the newest scan used is older than this (3 rotations of 2.5 s) [s], range [0.1, 600] (read-only: fixed at start-up)
+    radar_stale_after_s: 7.5
     # period of /diagnostics (wall clock) [s], range [0.1, 60] (read-only: fixed at start-up)
     diagnostics_period_s: 1.0

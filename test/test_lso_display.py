@@ -549,9 +549,10 @@ def test_page_cuts_the_forecast_and_shows_probability_and_radar(start_display):
             assert page.is_visible("#probability")
             assert "87 %" in page.inner_text("#radar-text")
             assert "gain 0.97" in page.inner_text("#radar-text")
-            assert "look-ahead on" in page.inner_text("#radar-text")
+            assert page.inner_text("#radar-text").endswith(" active")  # the look-ahead
             assert page.get_attribute("#radar", "class") == "input fresh"
-            assert page.inner_text("#radar-age") == "1.0 s"
+            age = float(page.inner_text("#radar-age").removesuffix(" s"))
+            assert 1.0 <= age <= 1.3  # the reported 1.0 s plus the time since it arrived
             fake.radar = _radar(age_s=9.0)  # 3.6 rotations old: stale, red
             page.wait_for_function("document.getElementById('radar').className"
                                    " === 'input stale'", timeout=2000)
@@ -566,8 +567,6 @@ def test_page_cuts_the_forecast_and_shows_probability_and_radar(start_display):
                                    timeout=2000)
             assert page.inner_text("#p-value") == "P 0.41"
             assert "below" in page.get_attribute("#probability", "class")
-            if os.environ.get("LSO_DISPLAY_SCREENSHOT"):
-                page.screenshot(path=os.environ["LSO_DISPLAY_SCREENSHOT"])
             browser.close()
     finally:
         fake.close()

@@ -63,7 +63,8 @@ PARAMS = [
           read_only=True),
     Param("history_s", 60.0, "measured history shown left of now", "s", (5.0, 600.0),
           read_only=True),
-    Param("forecast_s", 12.0, "forecast shown right of now", "s", (1.0, 60.0), read_only=True),
+    Param("forecast_s", 12.0, "forecast shown right of now (drawn only up to the trust "
+          "horizon)", "s", (1.0, 60.0), read_only=True),
     Param("prediction_lag_s", 6.0, "draw the prediction made this long ago over the measured "
           "motion", "s", (0.0, 60.0), read_only=True),
     Param("stale_after_s", 1.0, "an input older than this (wall clock) shows NO-GO / STALE",

@@ -171,7 +171,7 @@ function radarLine(r) {  // one line: newest scan's age, coverage, gain, look-ah
   if (!r || !r.present) { $("radar-text").textContent = "no radar"; $("radar-age").textContent = ""; return; }
   const cov = r.coverage === null ? "--" : `${Math.round(100 * r.coverage)} %`;
   const gain = r.gain === null ? "--" : r.gain.toFixed(2);
-  $("radar-text").textContent = `radar ${cov} \u00b7 gain ${gain} \u00b7 ${r.active ? "look-ahead on" : "probe only"}`;
+  $("radar-text").textContent = `radar ${cov} \u00b7 gain ${gain} \u00b7 ${r.active ? "active" : "probe only"}`;
   $("radar-age").textContent = r.age_s === null ? "no scan" : `${r.age_s.toFixed(1)} s`;
   el.title = r.stale ? `newest scan used older than ${r.stale_after_s} s` : "";
 }
