@@ -429,6 +429,31 @@ def test_node_serves_page_vendored_files_and_frames(start_display):
 
 
 @pytest.mark.ros
+def test_node_reads_the_radar_line_of_a_real_predictor(start_display, start_node):
+    """The predictor with method radar and no scans yet: its own /diagnostics status reaches
+    the frame as a radar line without a scan (stale), so name and keys match the predictor's."""
+    import json
+    import urllib.request
+
+    from test_predictor_node import wait_until
+
+    predictor = start_node("predictor", "--ros-args", "-p", "method:=radar")
+    url = _display_url(start_display("--ros-args", "-p", "port:=0"))
+    frames = []
+
+    def radar_seen():
+        frames.append(json.loads(urllib.request.urlopen(url + "snapshot.json", timeout=5)
+                                 .read())["radar"])
+        return frames[-1]["present"] or predictor.proc.poll() is not None
+
+    wait_until(radar_seen, 30.0, "the predictor's radar line in the display")
+    r = frames[-1]
+    assert r["present"], predictor.output()
+    assert r["stale"] and r["age_s"] is None and r["scans_used"] == 0 and not r["active"]
+    assert r["stale_after_s"] == pytest.approx(7.5)
+
+
+@pytest.mark.ros
 def test_page_follows_the_landing_window_and_fails_closed(start_display):
     sync_api = _browser_or_skip()
     from test_predictor_node import RosProbe
