@@ -132,7 +132,7 @@ def _call(trust_s, stamp_s=T0, **extra):
     ("inf", T0, 12.0),
     ("nan", T0, None),        # no trust horizon: nothing drawn
     (0.5, T0 - 2.0, None),    # the trust horizon is already past
-])
+], ids=["cut", "older-call", "forecast-ends-first", "inf", "nan", "past"])
 def test_forecast_is_drawn_to_the_trust_horizon_never_beyond(trust, stamp, end):
     st = _fed()
     st.on_window(_call(trust, stamp), 0, "", wall_s=1.0)
@@ -189,7 +189,7 @@ def test_horizons_to_60_s_through_the_contract_message():
     ({"probability": "nan", "probability_required": "0.9"}, (None, 0.9)),
     ({}, (None, None)),
     ({"probability": "1.5", "probability_required": "x"}, (None, None)),  # not a probability
-])
+], ids=["with-required", "alone", "nan", "absent", "out-of-range"])
 def test_probability_of_the_call(texts, shown):
     st = _fed()
     st.on_window(_call(9.0, **texts), 0, "", wall_s=1.0)
