@@ -10,6 +10,13 @@ IMU's pitch online (noise and bias) and the scans as a bag would deliver them (a
 each sweep).  Per case and method: the relative rms pitch error at 0-60 s (mean over the
 seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and the wall time of
 the whole run (the engine in this process, synchronous background jobs).
+
+Landing windows (``--windows``; long-crested and s = 10): the calls of ``evaluate --windows``
+at k = 2 and by the probability rule, scored against the true deck motion (pitch, heave, ramp
+and touchdown z and vz): false go, false announcements, the share of quiet periods announced
+>= 5 s ahead, the perfect-forecast reference (the same calls with the true motion as the
+forecast, k = 2), and the reliability of the stated window probabilities (deciles: stated
+-> observed, Brier skill score against the observed frequency).
 """
 
 from __future__ import annotations
@@ -24,8 +31,16 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import common  # noqa: E402
+from landing_windows import perfect_calls  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import score  # noqa: E402
+from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
+    WindowCalls,
+    actual_motion,
+    score_calls,
+    window_result,
+)
+from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.replay import RawHistory, replay  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
@@ -43,9 +58,14 @@ CASES = {
     "gain 0.8": ({}, {"gain": 0.8}, None),
     "gain 1.2": ({}, {"gain": 1.2}, None),
 }
+WINDOW_CASES = ("long-crested", "s=10")
+#: name -> the window settings compared (k = 2 is today's rule)
+RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=0.9),
+         "P>=0.7": WindowSettings(probability_required=0.7)}
 
 
-def run(case: str, method: str, seed: int, duration_s: float, score_from_s: float) -> dict:
+def run(case: str, method: str, seed: int, duration_s: float, score_from_s: float,
+        windows: bool = False) -> dict:
     trial_changes, radar_changes, _ = CASES[case]
     cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05, **trial_changes)
     trial = simulate(cfg)
@@ -61,10 +81,21 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     engine = make_engine(setup)
     history = RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
                          radar_arrival_s=arrival)
-    rows = []
+    rows, forecasts = [], []
+    rec = WindowCalls(engine, RULES) if windows else None
+
+    def keep(p):
+        rows.append((p.stamp_s, p.trajectory_rad, p.trajectory_std_rad, p.valid))
+        if rec is not None and p.stamp_s - t[0] >= score_from_s:
+            rec(p)
+            traj = rec.caller.forecast(p)
+            if traj is not None:
+                forecasts.append((p.stamp_s, traj.names, traj.horizons_s,
+                                  traj.positions.astype(np.float32),
+                                  traj.std.astype(np.float32)))
+
     t0 = time.perf_counter()
-    replay(engine, history, lambda p: rows.append((p.stamp_s, p.trajectory_rad,
-                                                   p.trajectory_std_rad, p.valid)))
+    replay(engine, history, keep)
     wall = time.perf_counter() - t0
     stamps = np.array([r[0] for r in rows])
     traj = np.array([r[1] for r in rows])
@@ -75,8 +106,78 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     gain = None
     if engine.radar is not None:
         gain = engine.radar.status(stamps[-1]).gain
-    return {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
-            "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain}
+    out = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
+           "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain}
+    if rec is not None:
+        actual = actual_motion(t, trial["pitch"], t, trial["heave"], engine.config.grid_dt_s,
+                               t[0] + score_from_s, pitch_rate=trial["pitch_rate"])
+        w = window_result(rec, actual, "truth", "truth")
+        w["perfect"] = score_calls(actual, perfect_calls(forecasts, rec, actual, 2.0),
+                                   RULES["k=2"])
+        out["windows"] = w
+    return out
+
+
+def _pooled(results: list, who) -> dict:
+    """Window figures pooled over the seeds' runs (counts summed, rates recomputed)."""
+    rs = [who(r) for r in results]
+    go, fg = sum(r["go_calls"] for r in rs), sum(r["false_gos"] for r in rs)
+    ann, fa = sum(r["announcements"] for r in rs), sum(r["false_announcements"] for r in rs)
+    q, got = sum(r["quiet_periods"] for r in rs), sum(r["announced"] for r in rs)
+    return {"go": go, "false_go": fg / go if go else math.nan, "ann": ann,
+            "false_ann": fa / ann if ann else math.nan, "quiet": q,
+            "avail": got / q if q else math.nan}
+
+
+def _pct(x: float) -> str:
+    return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"
+
+
+def window_tables(page, wins: dict) -> None:
+    """The windows' scores and the reliability of their probabilities."""
+    page.heading("Landing windows")
+    page.text("Pooled over the seeds, scored after 5 min against the true deck motion. Goals "
+              "(long-crested and s = 10): false go < 1 %, false announcements < 2 %, >= 70 % "
+              "of the quiet periods announced >= 5 s ahead; perfect = the same calls with the "
+              "true motion as the forecast (k = 2).")
+    rows = []
+    for (case, method), results in wins.items():
+        perfect = _pooled(results, lambda r: r["perfect"])
+        for rule in RULES:
+            f = _pooled(results, lambda r, rule=rule: r["predicted"][rule])
+            rows.append([case, method, rule, f["go"], _pct(f["false_go"]), f["ann"],
+                         _pct(f["false_ann"]), f["quiet"], _pct(f["avail"]),
+                         _pct(perfect["avail"])])
+    page.table(["case", "method", "rule", "go calls", "false go %", "announced",
+                "false ann. %", "quiet periods", ">= 5 s ahead %", "perfect %"], rows)
+    page.heading("Window probabilities")
+    page.text("Every call with a window states the probability that the motion stays within "
+              "the limits over the whole window; per decile of the stated probability: mean "
+              "stated -> observed frequency (calls). Goal: observed within +-7 points of "
+              "stated; the Brier skill score is against the observed frequency of all calls.")
+    rows = []
+    for (case, method), results in wins.items():
+        for rule in RULES:
+            rel = [r["predicted"][rule]["reliability"] for r in results]
+            n = sum(x["calls"] for x in rel)
+            deciles = {}
+            for x in rel:
+                for b in x["deciles"]:
+                    d = deciles.setdefault(b["lower"], [0, 0.0, 0.0])
+                    d[0] += b["calls"]
+                    d[1] += b["stated"] * b["calls"]
+                    d[2] += b["observed"] * b["calls"]
+            text = ", ".join(f"{d[1] / d[0]:.2f}->{d[2] / d[0]:.2f} ({d[0]})"
+                             for _, d in sorted(deciles.items()))
+            brier = (sum(x["brier"] * x["calls"] for x in rel if x["calls"]) / n
+                     if n else math.nan)
+            held = sum(x["held"] for x in rel) / n if n else math.nan
+            clim = held * (1 - held)
+            bss = 1 - brier / clim if n and clim > 0 else math.nan
+            rows.append([case, method, rule, n, _pct(held), f"{brier:.3f}",
+                         "n/a" if not math.isfinite(bss) else f"{bss:.2f}", text])
+    page.table(["case", "method", "rule", "calls", "held %", "Brier", "skill",
+                "stated -> observed (calls)"], rows)
 
 
 def main(argv=None) -> int:
@@ -85,15 +186,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=None, help="comma-separated seeds (default: --seed and "
                     "the next two; --quick: --seed)")
     ap.add_argument("--methods", default="radar,adaptive")
+    ap.add_argument("--no-windows", action="store_true", help="skip the landing windows")
     a = ap.parse_args(argv)
     page = common.Report(a, __file__, "Look-ahead from the wave radar", ABOUT, argv)
     duration = 480.0 if a.quick else 1200.0
     seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
              else [a.seed] if a.quick else [a.seed + i for i in range(3)])
-    out = {}
+    out, wins = {}, {}
     for case in a.cases.split(","):
         for method in a.methods.split(","):
-            runs = [run(case, method, s, duration, 300.0) for s in seeds]
+            windows = case in WINDOW_CASES and not a.no_windows
+            runs = [run(case, method, s, duration, 300.0, windows) for s in seeds]
+            if windows:
+                wins[(case, method)] = [r.pop("windows") for r in runs]
             out[(case, method)] = {
                 "rel": np.mean([r["rel"] for r in runs], axis=0).tolist(),
                 "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
@@ -117,7 +222,10 @@ def main(argv=None) -> int:
     page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S],
                [[case, method] + [f"{x:.2f}/{y:.2f}" for x, y in zip(v["c1"], v["c2"])]
                 for (case, method), v in out.items()])
-    common.emit_json(a, {f"{c}|{m}": v for (c, m), v in out.items()})
+    if wins:
+        window_tables(page, wins)
+    common.emit_json(a, {"accuracy": {f"{c}|{m}": v for (c, m), v in out.items()},
+                         "windows": {f"{c}|{m}": v for (c, m), v in wins.items()}})
     page.finish()
     return 0
 

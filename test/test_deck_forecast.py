@@ -136,3 +136,16 @@ def test_trust_is_refreshed_once_per_second_of_data():
     engine.skill = skill([2.0] * 6)  # the std no longer covers any horizon
     assert caller.trust(engine, 100.9) == 10.0 and engine.calls == 1
     assert caller.trust(engine, 101.0) == 0.0 and engine.calls == 2
+
+
+def test_a_heave_std_below_the_analytic_keeps_a_covariance(preds):
+    """Method radar publishes a heave std below the analytic one: the heave-pitch covariance
+    shrinks with it (correlation kept), so the deck trajectory exists."""
+    p = preds[-1]
+    lower = replace(p, heave_trajectory_std_m=0.3 * p.heave_trajectory_std_m)
+    f, g = motion_forecast(p), motion_forecast(lower)
+    np.testing.assert_allclose(g.error.heave_pitch_cov, 0.3 * f.error.heave_pitch_cov,
+                               rtol=1e-9)
+    assert np.all(np.abs(g.error.heave_pitch_cov)
+                  <= np.sqrt(g.error.heave_var * g.error.pitch_var) * (1 + 1e-12))
+    assert deck_forecast(lower) is not None

@@ -17,7 +17,7 @@ from ship_motion_predictor.deck.landing_window import (
     assess,
     symmetric,
 )
-from ship_motion_predictor.deck.window_probability import window_odds
+from ship_motion_predictor.deck.window_probability import OddsSource, UnitPaths, window_odds
 from ship_motion_predictor.engine.horizon_correlation import SAMPLES, psd_factor
 
 DT = 0.1
@@ -97,26 +97,29 @@ def test_probability_rule_green_amber_red():
     corr = Correlation(lambda lag: np.exp(-lag / 3.0))
     rule = WindowSettings(limits=PITCH, min_window_s=5.0, probability_required=0.9)
     calm = pitch_traj(np.zeros(H.size), np.full(H.size, 0.2))
-    lw = assess(calm, rule, 20.0, odds=window_odds(calm, corr, PITCH))
+    lw = assess(calm, rule, 20.0, odds=OddsSource(calm, corr, PITCH, UnitPaths()))
     assert lw.state == GREEN and lw.probability >= 0.9 and lw.window_length_s >= 5.0
     assert lw.values()["probability_required"] == "0.9"
     # inside now but too uncertain: amber, the window announced once the std drops
     std = np.where(H < 8.0 - 1e-9, 0.8, 0.2)
     unsure = pitch_traj(np.zeros(H.size), std)
-    lw = assess(unsure, rule, 20.0, odds=window_odds(unsure, corr, PITCH))
+    lw = assess(unsure, rule, 20.0, odds=OddsSource(unsure, corr, PITCH, UnitPaths()))
     assert lw.state == AMBER and lw.time_to_window_s == pytest.approx(8.0, abs=0.2)
     assert lw.probability >= 0.9
     out = pitch_traj(np.full(H.size, 1.5), np.full(H.size, 0.2))
-    lw = assess(out, rule, 20.0, odds=window_odds(out, corr, PITCH))
+    lw = assess(out, rule, 20.0, odds=OddsSource(out, corr, PITCH, UnitPaths()))
     assert lw.state == RED and math.isnan(lw.probability)
     # without the error correlation the rule fails closed
     assert assess(calm, rule, 20.0).state == RED
+    no_corr = OddsSource(calm, None, PITCH, UnitPaths())
+    assert assess(calm, rule, 20.0, odds=no_corr).state == RED
 
 
 def test_the_k_sigma_rule_states_the_probability_of_its_window():
     corr = Correlation(lambda lag: np.exp(-lag / 3.0))
     calm = pitch_traj(np.zeros(H.size), np.full(H.size, 0.2))
-    lw = assess(calm, WindowSettings(limits=PITCH), 20.0, odds=window_odds(calm, corr, PITCH))
+    lw = assess(calm, WindowSettings(limits=PITCH), 20.0,
+                odds=OddsSource(calm, corr, PITCH, UnitPaths()))
     assert lw.state == GREEN and 0.9 < lw.probability <= 1.0
     assert math.isnan(lw.probability_required)
 
@@ -131,7 +134,7 @@ def test_deck_point_limits_mix_the_channels():
     assert odds.probability(0.0, 0.0) == pytest.approx(ndtr(1 / 0.3) - ndtr(-1 / 0.3),
                                                        abs=0.01)
     with pytest.raises(ValueError, match="no window probability"):
-        window_odds(traj, corr, (symmetric("bow_z", 1.0),), points=(RAMP,))
+        window_odds(traj, corr, (symmetric("bow_z", 1.0),), UnitPaths((RAMP,)))
 
 
 def test_settings_refuse_a_probability_outside_0_1():

@@ -4,13 +4,13 @@ deck_trajectory`).
 
 Value errors: var_theta is the published pitch variance (the analytic one plus the model-error
 term learnt from the measured pitch; for ``adaptive`` the rms of its own errors, which can be
-smaller than the analytic), var_z the analytic one (heave is not measured on board), and
-cov_z,theta the analytic one scaled by sqrt(published / analytic) where the published pitch
-variance is the smaller (the correlation coefficient kept).  Rate errors: the engine's
-analytic covariance of the rates d/dh, the pitch-rate variance scaled by the factor the
-model-error term gives the pitch variance at that horizon (published / analytic, >= 1), i.e.
-the excess error taken to have the analytic error's spectral shape.  Both 2 x 2 matrices stay
-covariance matrices.
+smaller than the analytic), var_z the published heave variance (the analytic one; method
+``radar``: the blend's), and cov_z,theta the analytic one scaled by sqrt(published /
+analytic) of each where its published variance is the smaller (the correlation coefficient
+kept).  Rate errors: the engine's analytic covariance of the rates d/dh, the pitch-rate
+variance scaled by the factor the model-error term gives the pitch variance at that horizon
+(published / analytic, >= 1), i.e. the excess error taken to have the analytic error's
+spectral shape.  Both 2 x 2 matrices stay covariance matrices.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from .landing_window import (
     assess,
     trust_horizon,
 )
-from .window_probability import WindowOdds, window_odds
+from .window_probability import OddsSource, UnitPaths
 
 
 def motion_forecast(pred: Prediction) -> MotionForecast | None:
@@ -53,8 +53,11 @@ def motion_forecast(pred: Prediction) -> MotionForecast | None:
     if a is not None:
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = pitch_var / a.pitch_var  # published / analytic pitch variance
+            heave_ratio = heave_var / a.heave_var
         shrunk = ratio < 1.0 - 1e-9  # (the published std of an analytic one rounds to it)
         cov = np.where(shrunk, cov * np.sqrt(np.clip(ratio, 0.0, 1.0)), cov)
+        shrunk = heave_ratio < 1.0 - 1e-9  # a heave std below the analytic (method radar)
+        cov = np.where(shrunk, cov * np.sqrt(np.clip(heave_ratio, 0.0, 1.0)), cov)
         if r is not None:
             rate = JointCovariance(r.heave_var, r.pitch_var * np.maximum(ratio, 1.0),
                                    r.heave_pitch_cov)
@@ -83,6 +86,7 @@ class WindowCaller:
         self.max_std_ratio = max_std_ratio
         self.trust_every_s = trust_every_s
         self.trust_s = 0.0  #: the trust horizon in use (s)
+        self._units = UnitPaths(self.points)
         self._next = -math.inf
 
     def trust(self, engine, stamp_s: float, radar_s: float | None = None) -> float:
@@ -100,12 +104,12 @@ class WindowCaller:
         return deck_forecast(pred, self.points) if pred.valid else None
 
     def odds(self, pred: Prediction, traj: DeckTrajectory | None,
-             settings: WindowSettings) -> WindowOdds | None:
+             settings: WindowSettings) -> OddsSource | None:
         """The window probabilities of ``traj`` (:mod:`.window_probability`), None without
-        a trajectory or the prediction's error correlation."""
+        a trajectory."""
         if traj is None:
             return None
-        return window_odds(traj, pred.error_correlation, settings.limits, self.points)
+        return OddsSource(traj, pred.error_correlation, settings.limits, self._units)
 
     def call(self, engine, pred: Prediction, settings: WindowSettings,
              input_age_s: float = 0.0) -> tuple[DeckTrajectory | None, LandingWindow]:

@@ -206,7 +206,7 @@ def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_
            stamp_s: float = math.nan, input_age_s: float = 0.0, refilling: bool = False,
            odds=None) -> LandingWindow:
     """The landing-window call for the trajectory predicted at ``stamp_s``; ``odds``
-    (:class:`.window_probability.WindowOdds` of ``traj``) gives the announced window its
+    (:class:`.window_probability.OddsSource` of ``traj``) gives the announced window its
     probability, and is needed by the probability rule (``settings.probability_required``)."""
     k = float(settings.k_sigma)
     p_req = settings.probability_required
@@ -231,9 +231,10 @@ def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_
     if not h[-1] - h[0] >= settings.min_window_s - 1e-9:
         return red(f"forecast {h[-1] - h[0]:.1f} s < minimum window {settings.min_window_s:g} s")
     if p_req > 0:
-        if odds is None:
+        if odds is None or odds.correlation is None:
             return red("no window probability: the prediction has no error correlation")
-        return _probability_call(traj, settings, odds, end, base)
+        reach = end if settings.window_rule == TRUSTED else float(h[-1])
+        return _probability_call(traj, settings, odds.over(reach), end, base)
     s, binding = slack(traj, settings)
     trusted = wins = inside_intervals(h, s, end)
     if settings.window_rule == TRUSTED_START:  # the countdown may reach beyond the trust
@@ -264,9 +265,8 @@ def assess(traj: DeckTrajectory | None, settings: WindowSettings, trust_horizon_
 
 
 def _probability(odds, window: Window | None) -> float:
-    if odds is None or window is None:
-        return math.nan
-    return odds.probability(window.start_s, window.end_s)
+    over = None if odds is None or window is None else odds.over(window.end_s)
+    return math.nan if over is None else over.probability(window.start_s, window.end_s)
 
 
 def _probability_call(traj: DeckTrajectory, settings: WindowSettings, odds, end: float,

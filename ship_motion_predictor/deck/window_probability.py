@@ -67,30 +67,66 @@ class WindowOdds:
         return i, j
 
 
-def window_odds(traj: DeckTrajectory, correlation, limits,
-                points=DEFAULT_POINTS) -> WindowOdds | None:
-    """:class:`WindowOdds` of ``traj`` (made with the deck ``points``) under ``limits``;
-    None without a correlation."""
+class UnitPaths:
+    """The bank's sample paths of each limited quantity divided by its analytic std
+    ((n, m) per limit name), kept for the newest correlation (one per engine derivation)."""
+
+    def __init__(self, points=DEFAULT_POINTS):
+        self.points = tuple(points)
+        self._corr = None
+        self._paths: dict[str, np.ndarray] = {}
+
+    def of(self, correlation, name: str) -> np.ndarray:
+        if correlation is not self._corr:
+            self._corr, self._paths = correlation, {}
+        got = self._paths.get(name)
+        if got is None:
+            paths, cov = correlation.paths, correlation.covariance
+            m = paths.shape[2]
+            mix = _mix(name, self.points)
+            u = sum(c * paths[:, ch] for ch, c in mix.items())
+            var = sum(a * b * np.diag(cov[ca * m:(ca + 1) * m, cb * m:(cb + 1) * m])
+                      for ca, a in mix.items() for cb, b in mix.items())
+            sd = np.sqrt(np.clip(var, 0.0, None))
+            got = u * np.where(sd > 0, 1.0 / np.where(sd > 0, sd, 1.0), 0.0)
+            self._paths[name] = got
+        return got
+
+
+class OddsSource:
+    """The window probabilities of one trajectory, computed when asked for and only up to
+    the horizon asked for (:meth:`over`)."""
+
+    def __init__(self, traj: DeckTrajectory, correlation, limits, units: UnitPaths):
+        self.traj, self.correlation, self.limits, self.units = traj, correlation, limits, units
+
+    def over(self, until_s: float) -> WindowOdds | None:
+        """:class:`WindowOdds` on the sub-grid horizons <= ``until_s``."""
+        return window_odds(self.traj, self.correlation, self.limits, self.units, until_s)
+
+
+def window_odds(traj: DeckTrajectory, correlation, limits, units: UnitPaths | None = None,
+                until_s: float = math.inf) -> WindowOdds | None:
+    """:class:`WindowOdds` of ``traj`` under ``limits`` on the correlation's sub-grid up to
+    ``until_s``; None without a correlation (``units``: the deck points' unit paths)."""
     if correlation is None:
         return None
     idx = correlation.index
     if idx[-1] >= traj.horizons_s.size:
         return None
-    paths, cov = correlation.paths, correlation.covariance
-    n, _, m = paths.shape
+    units = units or UnitPaths()
+    m = max(int(np.searchsorted(idx * correlation.dt, until_s + 1e-9)), 1)
+    idx = idx[:m]
+    n = correlation.paths.shape[0]
     inside = np.ones((n, m), dtype=bool)
     pointwise = np.ones(m)
     for lim in limits:
-        mix = _mix(lim.name, points)
-        u = sum(c * paths[:, ch] for ch, c in mix.items())
-        var = sum(a * b * np.diag(cov[ca * m:(ca + 1) * m, cb * m:(cb + 1) * m])
-                  for ca, a in mix.items() for cb, b in mix.items())
-        sd = np.sqrt(np.clip(var, 0.0, None))
+        unit = units.of(correlation, lim.name)[:, :m]
         std = traj.std_of(lim.name)[idx]
         v = traj.value(lim.name)[idx]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            e = u * np.where(sd > 0, std / np.where(sd > 0, sd, 1.0), 0.0)
-            x = v + e
+        with np.errstate(invalid="ignore"):
+            x = unit * std
+            x += v
             inside &= (x >= lim.lower) & (x <= lim.upper)
         pointwise = np.minimum(pointwise, _pointwise(v, std, lim))
     out = np.where(inside, m, np.arange(m)[None, :])

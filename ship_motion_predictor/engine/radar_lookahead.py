@@ -192,18 +192,19 @@ class Blend:
     """Per coarse horizon: EW sums of the probe path's error a, the radar's r, and a r, for
     the minimum-variance weight w = (s_aa - s_ar) / (s_aa + s_rr - 2 s_ar) in [0, 1] (memory
     ``memory_steps``), and the same sums over ``fast_steps`` for the blend's error std (as
-    ``adaptive``'s std: it follows the error as the field improves)."""
+    ``adaptive``'s std: it follows the error as the field improves); the std is taken about
+    the errors' mean over that memory (the measured pitch's slow bias is in every error)."""
 
     n_c: int
     memory_steps: float
     min_samples: int
     fast_steps: float = 600.0
     min_gain: float = 0.1  #: least share of the probe path's error variance the blend cuts
-    sums: np.ndarray = field(init=False)  #: (2 memories, 4: aa, rr, ar, weight, n_c)
+    sums: np.ndarray = field(init=False)  #: (2 memories, 6: aa, rr, ar, weight, a, r; n_c)
     count: np.ndarray = field(init=False)
 
     def __post_init__(self):
-        self.sums = np.zeros((2, 4, self.n_c))
+        self.sums = np.zeros((2, 6, self.n_c))
         self.count = np.zeros(self.n_c, np.int64)
         self._lam = np.array([math.exp(-1.0 / self.memory_steps),
                               math.exp(-1.0 / self.fast_steps)])
@@ -211,7 +212,7 @@ class Blend:
     def add(self, c: int, ea: float, er: float) -> None:
         s = self.sums[:, :, c]
         s *= self._lam[:, None]
-        s += np.array([ea * ea, er * er, ea * er, 1.0])[None, :]
+        s += np.array([ea * ea, er * er, ea * er, 1.0, ea, er])[None, :]
         self.count[c] += 1
 
     def weights(self, prior_w: np.ndarray,
@@ -233,8 +234,9 @@ class Blend:
             e2 = (1 - wo)**2 * aa + wo**2 * rr + 2 * wo * (1 - wo) * ar
             wo = np.where(e2 <= (1.0 - self.min_gain) * aa, wo, 0.0)
             w[ok] = wo
-            aa, rr, ar = fast[:3] / np.maximum(fast[3], 1e-12)
+            aa, rr, ar, _, ma, mr = fast / np.maximum(fast[3], 1e-12)
             e2 = (1 - wo)**2 * aa + wo**2 * rr + 2 * wo * (1 - wo) * ar
+            e2 = np.maximum(e2 - ((1 - wo) * ma + wo * mr)**2, 0.0)
             std[ok] = np.sqrt(np.maximum(e2 - noise_var, 0.25 * e2))
         return w, std
 
