@@ -26,7 +26,11 @@ import os
 import sys
 import time
 
-import numpy as np
+# One BLAS thread, as the node and the CLI run the engine (before numpy is imported).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -41,6 +45,7 @@ from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
     window_result,
 )
 from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E402
+from ship_motion_predictor.engine import radar_method  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.replay import RawHistory, replay  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
@@ -94,8 +99,20 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
                                   traj.positions.astype(np.float32),
                                   traj.std.astype(np.float32)))
 
+    jobs = []
+
+    def timed_job(job, run_job=radar_method.run_radar_job):
+        t1 = time.perf_counter()
+        out = run_job(job)
+        jobs.append(time.perf_counter() - t1)
+        return out
+
+    radar_method.run_radar_job = timed_job
     t0 = time.perf_counter()
-    replay(engine, history, keep)
+    try:
+        replay(engine, history, keep)
+    finally:
+        radar_method.run_radar_job = timed_job.__defaults__[0]
     wall = time.perf_counter() - t0
     stamps = np.array([r[0] for r in rows])
     traj = np.array([r[1] for r in rows])
@@ -107,7 +124,9 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     if engine.radar is not None:
         gain = engine.radar.status(stamps[-1]).gain
     out = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
-           "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain}
+           "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain,
+           "job_ms": [1e3 * float(np.median(jobs)), 1e3 * float(np.percentile(jobs, 99))]
+           if jobs else None, "job_share": float(np.sum(jobs)) / duration_s}
     if rec is not None:
         actual = actual_motion(t, trial["pitch"], t, trial["heave"], engine.config.grid_dt_s,
                                t[0] + score_from_s, pitch_rate=trial["pitch_rate"])
@@ -204,7 +223,9 @@ def main(argv=None) -> int:
                 "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
                 "c2": np.mean([r["c2"] for r in runs], axis=0).tolist(),
                 "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-                "gain": [r["gain"] for r in runs]}
+                "gain": [r["gain"] for r in runs],
+                "job_ms": [r["job_ms"] for r in runs if r["job_ms"]],
+                "job_share": float(np.mean([r["job_share"] for r in runs]))}
     page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
               "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
               "estimated radar gain per seed and the wall time of one run.")
@@ -222,6 +243,18 @@ def main(argv=None) -> int:
     page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S],
                [[case, method] + [f"{x:.2f}/{y:.2f}" for x, y in zip(v["c1"], v["c2"])]
                 for (case, method), v in out.items()])
+    page.heading("Compute")
+    page.text("One BLAS thread, as the node and the CLI run; the reconstruction is one "
+              "background job per radar rotation (2.5 s): its wall time (median and p99 over "
+              "the runs' jobs) and its share of one core over the trial; the whole engine's "
+              "speed over real time (goal: the reconstruction under 60 % of one core).")
+    page.table(["case", "method", "job median ms", "job p99 ms", "share of a core %",
+                "engine x real time"],
+               [[case, method,
+                 f"{np.mean([j[0] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                 f"{np.max([j[1] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                 f"{100 * v['job_share']:.1f}" if v["job_ms"] else "",
+                 f"{duration / v['wall_s']:.0f}"] for (case, method), v in out.items()])
     if wins:
         window_tables(page, wins)
     common.emit_json(a, {"accuracy": {f"{c}|{m}": v for (c, m), v in out.items()},
