@@ -22,6 +22,7 @@ forecast, k = 2), and the reliability of the stated window probabilities (decile
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -206,26 +207,37 @@ def main(argv=None) -> int:
                     "the next two; --quick: --seed)")
     ap.add_argument("--methods", default="radar,adaptive")
     ap.add_argument("--no-windows", action="store_true", help="skip the landing windows")
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes "
+                    "(each run is one engine on one core; the wall times then share the "
+                    "machine)")
     a = ap.parse_args(argv)
     page = common.Report(a, __file__, "Look-ahead from the wave radar", ABOUT, argv)
     duration = 480.0 if a.quick else 1200.0
     seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
              else [a.seed] if a.quick else [a.seed + i for i in range(3)])
     out, wins = {}, {}
-    for case in a.cases.split(","):
-        for method in a.methods.split(","):
-            windows = case in WINDOW_CASES and not a.no_windows
-            runs = [run(case, method, s, duration, 300.0, windows) for s in seeds]
-            if windows:
-                wins[(case, method)] = [r.pop("windows") for r in runs]
-            out[(case, method)] = {
-                "rel": np.mean([r["rel"] for r in runs], axis=0).tolist(),
-                "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
-                "c2": np.mean([r["c2"] for r in runs], axis=0).tolist(),
-                "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-                "gain": [r["gain"] for r in runs],
-                "job_ms": [r["job_ms"] for r in runs if r["job_ms"]],
-                "job_share": float(np.mean([r["job_share"] for r in runs]))}
+    todo = [(case, method, s, duration, 300.0, case in WINDOW_CASES and not a.no_windows)
+            for case in a.cases.split(",") for method in a.methods.split(",") for s in seeds]
+    if a.jobs > 1:
+        with multiprocessing.get_context("spawn").Pool(a.jobs) as pool:
+            done = pool.starmap(run, todo)
+    else:
+        done = [run(*t) for t in todo]
+    results = {}
+    for t, r in zip(todo, done):
+        results.setdefault(t[:2], []).append(r)
+    for (case, method), runs in results.items():
+        windows = case in WINDOW_CASES and not a.no_windows
+        if windows:
+            wins[(case, method)] = [r.pop("windows") for r in runs]
+        out[(case, method)] = {
+            "rel": np.mean([r["rel"] for r in runs], axis=0).tolist(),
+            "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
+            "c2": np.mean([r["c2"] for r in runs], axis=0).tolist(),
+            "wall_s": float(np.mean([r["wall_s"] for r in runs])),
+            "gain": [r["gain"] for r in runs],
+            "job_ms": [r["job_ms"] for r in runs if r["job_ms"]],
+            "job_share": float(np.mean([r["job_share"] for r in runs]))}
     page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
               "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
               "estimated radar gain per seed and the wall time of one run.")

@@ -53,9 +53,7 @@ class RadarFieldConfig:
     #: direction grid cannot represent the whole sector (docs: "Look-ahead")
     corridor_m: float = 300.0
     memory_s: float = 25.0  #: e-folding time of the normal equations
-    range_stride: int = 1  #: use every n-th range cell
-    azimuth_stride: int = 1  #: use every n-th azimuth
-    max_range_m: float = 2000.0  #: cells beyond are not used
+    max_range_m: float = 2000.0  #: cells farther from base_link (horizontally) are not used
     radar_noise_factor: float = 0.35  #: assumed radar noise std / rms elevation (weights)
     probe_noise_m: float = 0.05  #: assumed probe error std (weights)
     probe_stride: int = 5  #: probe grid samples per fitted probe sample (0.5 s at 10 Hz)

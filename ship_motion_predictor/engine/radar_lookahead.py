@@ -121,15 +121,16 @@ class RadarResult:
 
 
 def scan_rows(scan: RadarScan, stamp_s: float, pose, mean_from_rad: float,
-              corridor_m: float) -> ScanRows:
-    """The finite cells of ``scan`` within the corridor upwave of the ship, in earth
-    coordinates (the ship frame at the stamp, pose (E, N, yaw) of the CG then)."""
+              corridor_m: float, max_range_m: float = math.inf) -> ScanRows:
+    """The finite cells of ``scan`` within the corridor upwave of the ship and within
+    ``max_range_m``, in earth coordinates (the ship frame at the stamp, pose (E, N, yaw) of
+    the CG then)."""
     x, y, z, t = (np.asarray(a, float) for a in (scan.x, scan.y, scan.z, scan.t))
     e0, n0, yaw = pose
     br = mean_from_rad - yaw
     cross = np.abs(x * math.sin(br) - y * math.cos(br))
     ok = np.isfinite(z) & np.isfinite(x) & np.isfinite(y) & np.isfinite(t) & (
-        cross <= corridor_m)
+        cross <= corridor_m) & (np.hypot(x, y) <= max_range_m)
     x, y, z, t = x[ok], y[ok], z[ok], t[ok]
     c, s = math.cos(yaw), math.sin(yaw)
     return ScanRows(stamp_s + t, e0 + x * c - y * s, n0 + x * s + y * c, z)
@@ -151,7 +152,7 @@ def run_radar_job(job: RadarJob) -> RadarResult:
     used = empty = 0
     radar = st.radar
     for scan, stamp_s, pose in job.scans:
-        r = scan_rows(scan, stamp_s, pose, job.mean_from_rad, cfg.corridor_m)
+        r = scan_rows(scan, stamp_s, pose, job.mean_from_rad, cfg.corridor_m, cfg.max_range_m)
         if r.z.size == 0:
             empty += 1
             continue
