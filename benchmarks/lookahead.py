@@ -45,6 +45,8 @@ from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
     score_calls,
     window_result,
 )
+from ship_motion_predictor.deck.deck_points import RAMP  # noqa: E402
+from ship_motion_predictor.deck.forecast import deck_forecast  # noqa: E402
 from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E402
 from ship_motion_predictor.engine import radar_method  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
@@ -87,11 +89,18 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     engine = make_engine(setup)
     history = RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
                          radar_arrival_s=arrival)
-    rows, forecasts = [], []
+    rows, forecasts, motion = [], [], []
     rec = WindowCalls(engine, RULES) if windows else None
 
     def keep(p):
         rows.append((p.stamp_s, p.trajectory_rad, p.trajectory_std_rad, p.valid))
+        deck = deck_forecast(p) if p.valid else None
+        if deck is None:
+            nan = np.full(p.horizons_s.size, np.nan)
+            motion.append((nan, nan, nan, nan))
+        else:
+            motion.append((deck.value("heave"), deck.std_of("heave"), deck.value("ramp_z"),
+                           deck.std_of("ramp_z")))
         if rec is not None and p.stamp_s - t[0] >= score_from_s:
             rec(p)
             traj = rec.caller.forecast(p)
@@ -121,13 +130,23 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     valid = np.array([r[3] for r in rows])
     res = score(stamps, traj, valid, HORIZONS_S, t, trial["pitch"], engine.config, t[0],
                 stds, score_from_s=score_from_s)
+    deck = {}
+    ramp_x = RAMP.x_m
+    truth = {"heave": trial["heave"], "ramp": trial["heave"] - ramp_x * trial["pitch"]}
+    for j, name in ((0, "heave"), (2, "ramp")):
+        m = np.array([r[j] for r in motion])
+        sd = np.array([r[j + 1] for r in motion])
+        ok = valid & np.all(np.isfinite(m), axis=1)
+        d = score(stamps, m, ok, HORIZONS_S, t, truth[name], engine.config, t[0], sd,
+                  score_from_s=score_from_s)
+        deck[name] = {"c1": d["coverage_1sigma"], "c2": d["coverage_2sigma"]}
     gain = None
     if engine.radar is not None:
         gain = engine.radar.status(stamps[-1]).gain
     out = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
            "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain,
            "job_ms": [1e3 * float(np.median(jobs)), 1e3 * float(np.percentile(jobs, 99))]
-           if jobs else None, "job_share": float(np.sum(jobs)) / duration_s}
+           if jobs else None, "job_share": float(np.sum(jobs)) / duration_s, "deck": deck}
     if rec is not None:
         actual = actual_motion(t, trial["pitch"], t, trial["heave"], engine.config.grid_dt_s,
                                t[0] + score_from_s, pitch_rate=trial["pitch_rate"])
@@ -237,7 +256,9 @@ def main(argv=None) -> int:
             "wall_s": float(np.mean([r["wall_s"] for r in runs])),
             "gain": [r["gain"] for r in runs],
             "job_ms": [r["job_ms"] for r in runs if r["job_ms"]],
-            "job_share": float(np.mean([r["job_share"] for r in runs]))}
+            "job_share": float(np.mean([r["job_share"] for r in runs])),
+            "deck": {n: {c: np.mean([r["deck"][n][c] for r in runs], axis=0).tolist()
+                         for c in ("c1", "c2")} for n in ("heave", "ramp")}}
     page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
               "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
               "estimated radar gain per seed and the wall time of one run.")
@@ -251,10 +272,13 @@ def main(argv=None) -> int:
                    f"{v['wall_s']:.0f}"] for (case, method), v in out.items()])
     page.heading("Calibration")
     page.text("Share of errors inside 1 sigma / 2 sigma of the published std "
-              "(goal 62-74 % / 92-97 %).")
-    page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S],
-               [[case, method] + [f"{x:.2f}/{y:.2f}" for x, y in zip(v["c1"], v["c2"])]
-                for (case, method), v in out.items()])
+              "(goal 62-74 % / 92-97 %): pitch, heave and the ramp's vertical displacement "
+              "(the deck forecast's), against the true motion.")
+    page.table(["case", "method", "motion"] + [f"{h} s" for h in HORIZONS_S],
+               [[case, method, name] + [f"{x:.2f}/{y:.2f}" for x, y in zip(c["c1"], c["c2"])]
+                for (case, method), v in out.items()
+                for name, c in (("pitch", v), ("heave", v["deck"]["heave"]),
+                                ("ramp z", v["deck"]["ramp"]))])
     page.heading("Compute")
     page.text("One BLAS thread, as the node and the CLI run; the reconstruction is one "
               "background job per radar rotation (2.5 s): its wall time (median and p99 over "
