@@ -70,3 +70,15 @@ def test_psd_factor_keeps_the_diagonal():
     f = psd_factor(cov)
     np.testing.assert_allclose(np.diag(f @ f.T), np.diag(cov))
     assert np.min(np.linalg.eigvalsh(f @ f.T)) > -1e-9
+
+
+def test_built_in_the_background_when_asked_the_same_numbers(pred):
+    tf = tfm.forrestal()
+    kz = heave_kernel(tf, knots_to_m_s(20.0), 0.0, tf.default_probe_x_m())
+    t, eta, _ = _sea(90.0, seed=2)
+    eng = StreamingPredictor(forrestal_kernel(),
+                             StreamingConfig(method="hybrid", window_correlation=True),
+                             heave_kernel=kz)
+    eager = _push_all(eng, t, eta)[-1].error_correlation
+    assert eager._cov is not None  # built by the derivation, before any use
+    np.testing.assert_array_equal(eager.paths, pred.error_correlation.paths)

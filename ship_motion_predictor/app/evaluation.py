@@ -252,7 +252,8 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
 
     horizons = [float(h) for h in horizons_s]
     base = setup.config
-    cfg = replace(base, max_horizon_s=max(base.max_horizon_s, max(horizons)))
+    cfg = replace(base, max_horizon_s=max(base.max_horizon_s, max(horizons)),
+                  window_correlation=base.window_correlation or bool(windows))
     t_wave, eta = bag_io.read_point_z(path, wave_topic)
     t_pitch, pitch, pitch_rate = bag_io.read_attitude(path, topic=pitch_topic)
     if t_wave.size < 2:

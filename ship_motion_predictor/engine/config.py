@@ -106,6 +106,10 @@ class StreamingConfig:
     #: input stamps within this many grid steps of a grid instant are put on it (0 = off; the
     #: node uses 1e-4: epoch stamps carry ~2.4e-7 s of rounding), see ``snap_to_grid``
     stamp_snap_steps: float = 0.0
+    #: build the errors' covariance across horizons (window probabilities) in the background
+    #: job that derives the matrices, not on first use on the data path (the node, and
+    #: ``evaluate --windows``); the numbers are the same either way
+    window_correlation: bool = False
     #: ``adaptive``: the online correction of the hybrid from the measured pitch (adaptive.py)
     adaptive: AdaptiveConfig = field(default_factory=AdaptiveConfig)
     #: what the kernel follows (measured speed and heading) and the rules (ship_conditions.py)

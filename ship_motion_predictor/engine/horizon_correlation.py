@@ -44,16 +44,17 @@ class HorizonCorrelation:
     @property
     def covariance(self) -> np.ndarray:
         """(4m, 4m) joint covariance, channel-major (heave rows first)."""
-        self._build()
+        self.build()
         return self._cov
 
     @property
     def paths(self) -> np.ndarray:
         """(SAMPLES, 4, m) zero-mean Gaussian sample paths of that covariance."""
-        self._build()
+        self.build()
         return self._paths
 
-    def _build(self) -> None:
+    def build(self) -> None:
+        """Compute the covariance and the bank (once; thread-safe)."""
         with self._lock:
             if self._cov is not None:
                 return

@@ -264,4 +264,6 @@ def derive(plan: Plan, model, stats: RecordStatistics, config: StreamingConfig) 
         d.correlation = HorizonCorrelation(
             weights, m, {c: sum(floor_terms(w, m, config)) for c, w in weights.items()},
             plan.horizons_s.size, dt)
+        if config.window_correlation:
+            d.correlation.build()
     return d

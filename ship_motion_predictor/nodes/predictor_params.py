@@ -265,7 +265,8 @@ def engine_setup(s: PredictorSettings) -> EngineSetup:
                   eta_limit_m=s.eta_limit_m, rate_limit_m_s=s.rate_limit_m_s,
                   max_gap_s=s.max_gap_s, residual_time_constant_s=s.skill_window_s,
                   background_delay_s=s.background_delay_s, stamp_snap_steps=STAMP_SNAP_STEPS,
-                  min_history_s=s.min_history_s or None, follow=follow_config(s))
+                  min_history_s=s.min_history_s or None, follow=follow_config(s),
+                  window_correlation=True)
     return EngineSetup(ship=s.ship, rao_csv=s.rao_csv or None,
                        particulars=tuple(particulars(asdict(s)).items()),
                        speed_m_s=s.speed_in_use_m_s,
