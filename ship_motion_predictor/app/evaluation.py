@@ -50,7 +50,8 @@ def run_stream(engine: StreamingPredictor, t_wave, eta, t_pitch=None, pitch=None
 
     With ``t_pitch``/``pitch`` (the measured pitch record, stamps increasing) the pitch is
     interleaved by stamp (:func:`~..engine.replay.replay`), none after the last wave sample;
-    so are the ship's measured speed and yaw of ``ship`` (the kernel follows them), and the
+    so are the ship's measured speed, yaw (the kernel follows them) and heave (it scores the
+    heave predictions, their std) of ``ship``, and the
     wave-radar scans of ``radar`` (a :class:`~..bags.radar_scans.RadarScans`, by log time).
     ``on_prediction`` also gets each :class:`~..engine.config.Prediction`.
     """
@@ -72,7 +73,8 @@ def run_stream(engine: StreamingPredictor, t_wave, eta, t_pitch=None, pitch=None
                          np.asarray(pitch, float) if pitch is not None else np.zeros(0),
                          ship.speed_t, ship.speed_m_s, ship.yaw_t, ship.yaw_rad,
                          radar.scans if radar is not None else (),
-                         radar.log_times_ns * 1e-9 if radar is not None else ())
+                         radar.log_times_ns * 1e-9 if radar is not None else (),
+                         ship.heave_t, ship.heave_m, ship.heave_var_m2)
     replay(engine, history, keep, trailing_pitch=False)
     n_h = engine.n_h
     return (np.asarray(stamps), np.asarray(trajs).reshape(-1, n_h),
@@ -238,10 +240,11 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
     (:func:`heave_score`) against ``heave_topic`` if the bag has it.  The result is
     :func:`evaluate`'s dict plus the trial conditions and a ``series`` (stamps t + T,
     predicted, std and measured pitch at ``series_horizon_s``, default the largest horizon
-    <= 6 s) for plotting.  ``online_pitch``: feed the measured pitch to the engine in time
-    order (model-error term of the std, online skill).  ``windows`` (name ->
-    :class:`~..deck.landing_window.WindowSettings`): also score the landing-window calls
-    (``result["windows"]``, :mod:`.window_evaluation`; needs ``online_pitch``).
+    <= 6 s) for plotting.  ``online_pitch``: feed the measured pitch (and the heave measured
+    from the IMU's specific force) in time order (the stds' model-error terms, online
+    skill).  ``windows`` (name -> :class:`~..deck.landing_window.WindowSettings`): also
+    score the landing-window calls (``result["windows"]``, :mod:`.window_evaluation`; needs
+    ``online_pitch``).
     ``score_from_s``: score only the instants at least this long after the first wave sample
     (``result["scored_window"]`` says which); the engine still runs over the whole record.
     The kernel follows the speed of ``velocity_topic`` and the yaw of ``pitch_topic`` as
@@ -275,7 +278,7 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
         if calls is not None:
             calls(p)
 
-    ship = ShipRecord.from_bag(path, cfg.follow, velocity_topic, pitch_topic)
+    ship = ShipRecord.from_bag(path, cfg.follow, velocity_topic, pitch_topic, online_pitch)
     radar = None
     if cfg.method == "radar":  # the scans of /wave_radar/elevation (BagError without)
         from ..bags.radar_scans import read_radar_scans
@@ -290,6 +293,7 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
     res["kernel_swaps"] = engine.counters["kernel_swaps"]
     if online_pitch:
         res["online_skill"] = asdict(engine.online_skill())
+        res["heave_online_skill"] = asdict(engine.residuals.heave.online_skill(engine.horizons_s))
     if t_heave is not None and t_heave.size >= 2:
         z, z_std = (np.array(a).reshape(-1, engine.n_h) for a in zip(*heave_rows))
         res.update(heave_score(stamps, z, valid, horizons, t_heave, true_heave, cfg,

@@ -4,13 +4,15 @@ deck_trajectory`).
 
 Value errors: var_theta is the published pitch variance (the analytic one plus the model-error
 term learnt from the measured pitch; for ``adaptive`` the rms of its own errors, which can be
-smaller than the analytic), var_z the analytic one (heave is not measured on board), and
-cov_z,theta the analytic one scaled by sqrt(published / analytic) where the published pitch
-variance is the smaller (the correlation coefficient kept).  Rate errors: the engine's
-analytic covariance of the rates d/dh, the pitch-rate variance scaled by the factor the
-model-error term gives the pitch variance at that horizon (published / analytic, >= 1), i.e.
-the excess error taken to have the analytic error's spectral shape.  Both 2 x 2 matrices stay
-covariance matrices.
+smaller than the analytic), var_z the published heave variance (the analytic one plus the
+term learnt from the measured heave, which can also shrink it: engine/motion_residuals.py;
+the analytic one without an IMU specific force), and cov_z,theta the analytic one scaled by
+sqrt(published / analytic) of each motion whose published variance is the smaller (the
+correlation coefficient kept; a larger one is excess error taken as independent of the
+other motion's).  Rate errors: the engine's analytic covariance of the rates d/dh, each
+rate variance scaled by the factor the model-error term gives that motion's variance at that
+horizon (published / analytic; the pitch's >= 1), i.e. the excess error taken to have the
+analytic error's spectral shape.  Both 2 x 2 matrices stay covariance matrices.
 """
 
 from __future__ import annotations
@@ -52,11 +54,14 @@ def motion_forecast(pred: Prediction) -> MotionForecast | None:
     if a is not None:
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = pitch_var / a.pitch_var  # published / analytic pitch variance
-        shrunk = ratio < 1.0 - 1e-9  # (the published std of an analytic one rounds to it)
-        cov = np.where(shrunk, cov * np.sqrt(np.clip(ratio, 0.0, 1.0)), cov)
+            z_ratio = heave_var / a.heave_var  # the same of heave
+        for rt in (ratio, z_ratio):
+            shrunk = rt < 1.0 - 1e-9  # (the published std of an analytic one rounds to it)
+            cov = np.where(shrunk, cov * np.sqrt(np.clip(rt, 0.0, 1.0)), cov)
         if r is not None:
-            rate = JointCovariance(r.heave_var, r.pitch_var * np.maximum(ratio, 1.0),
-                                   r.heave_pitch_cov)
+            z_rate = np.where(np.abs(z_ratio - 1.0) > 1e-9, z_ratio, 1.0)
+            rate = JointCovariance(r.heave_var * z_rate, r.pitch_var * np.maximum(ratio, 1.0),
+                                   r.heave_pitch_cov * np.sqrt(np.minimum(z_rate, 1.0)))
     return MotionForecast(pred.horizons_s, pred.heave_trajectory_m, pred.trajectory_rad,
                           JointCovariance(heave_var, pitch_var, cov), rate)
 

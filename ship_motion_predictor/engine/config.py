@@ -38,6 +38,7 @@ COUNTER_NAMES = (
     "stamp_outliers", "stamp_jumps", "pitch_stamp_outliers", "warm_predictions",
     "stamp_restarts", "pitch_nan", "pitch_out_of_range", "pitch_rate",
     "stamps_repaired", "pitch_stamps_repaired",
+    "heave_received", "heave_rejected", "heave_scored", "heave_late",
 )
 
 
@@ -71,6 +72,9 @@ class StreamingConfig:
     residual_time_constant_s: float = 600.0  #: EW memory of the online residual statistics
     residual_min_samples: int = 300  #: scores per horizon before the model-error term is used
     pitch_max_lag_s: float = 5.0  #: how far pitch may lag the wave input and still score all T
+    #: the measured heave may shrink the analytic heave variance to this share of it at most
+    #: (its model-error term is signed, motion_residuals.py)
+    heave_shrink_floor: float = 0.5
     #: hybrid: also apply the non-causal part K(-noncausal_span_s < s < 0) (dropped by Eq. 35)
     #: to the wave forecast, i.e. the sum over all s < T; off = the causal kernel
     forecast_noncausal: bool = False
@@ -122,6 +126,9 @@ class StreamingConfig:
             raise ValueError(f"horizon {self.horizon_s} s outside [0, {self.max_horizon_s}] s")
         if self.spike_mad_factor < 0 or self.residual_time_constant_s <= 0:
             raise ValueError("spike_mad_factor must be >= 0, residual_time_constant_s > 0")
+        if not 0 < self.heave_shrink_floor <= 1:
+            raise ValueError(f"heave_shrink_floor must lie in (0, 1], got "
+                             f"{self.heave_shrink_floor}")
         if not self.background_delay_s >= 0:
             raise ValueError("background_delay_s must be >= 0 s")
         if self.min_history_s is not None and not self.min_history_s > 0:
@@ -149,8 +156,9 @@ class Prediction:
 
     The heave fields (K_z, m, z up) are None when the engine has no heave kernel; their
     arrays, like ``horizons_s``, may be shared between predictions (do not modify).  The
-    pitch std includes the model-error term learnt online; the heave std and the covariances
-    are the analytic ones (heave is not measured).
+    pitch std includes the model-error term learnt online from the measured pitch, the heave
+    std that from the measured heave (when the IMU gives its specific force, else it is the
+    analytic one); the heave-pitch covariance is the analytic one.
     """
 
     stamp_s: float

@@ -5,10 +5,8 @@ a heave kernel K_z the heave z(t + h dt) (m, up) from the same probe window and 
 ``kernel`` applies Kaplan's truncated kernel, Eq. (39); ``hybrid`` adds the kernel part
 [0, T) applied to the Kalman wave forecast (Kaplan's last section); ``adaptive`` corrects the
 hybrid's pitch online from the measured pitch (:mod:`.adaptive`, its std from its own
-errors).  The std is the analytic one (:func:`.plan.prediction_variance`) plus the
-model-error term learnt from the measured pitch (:mod:`.residuals`); heave's std and the joint
-heave-pitch covariance are the analytic ones (:func:`.plan.motion_covariance`).
-docs/how_it_works.md explains the schedule and the std model.
+errors).  Each std is the analytic one (:func:`.plan.prediction_variance`) plus the model-error
+term learnt from the measured pitch, or heave (:mod:`.motion_residuals`); docs/how_it_works.md.
 """
 
 from __future__ import annotations
@@ -25,10 +23,10 @@ from .background_work import BackgroundWork, stats_lag
 from .config import COUNTER_NAMES, FORECAST_METHODS, REFILLING, VALID, Prediction, StreamingConfig
 from .grid_buffer import GridBuffer
 from .input_gate import CountedStamps, InputGate, PitchGate
+from .motion_residuals import MotionResiduals
 from .plan import Plan, RecordStatistics, build_plan, derive
 from .predictions import refilling_prediction, valid_prediction, warm_prediction
 from .radar_method import RadarMethod
-from .residuals import OnlineResiduals
 from .ship_conditions import COUNTERS as FOLLOW_COUNTERS
 from .ship_conditions import Conditions, ConditionsFollower
 from .status import EngineStatus, OnlineSkill, engine_status
@@ -76,7 +74,7 @@ class StreamingPredictor:
         self.pitch_gate = PitchGate(c, self.counters)
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
-        self.residuals = OnlineResiduals(c, self.n_h, self.counters, self._grid_pitch)
+        self.residuals = MotionResiduals(c, self.n_h, self.counters, self._grid_pitch)
         self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
         self.adaptive: AdaptiveCorrection | None = None
         self._set_adaptive(self._plan)
@@ -327,6 +325,10 @@ class StreamingPredictor:
         return sum(self.residuals.push_pitch(t, y) for t, y in held
                    if self.pitch_gate.reason(t, y) is None)
 
+    def push_heave(self, stamp_s: float, heave_m: float, error_var_m2: float = 0.0) -> int:
+        """Take a settled measured CG heave sample (s, m up; error variance m^2): scored."""
+        return self.residuals.heave.push_pitch(stamp_s, heave_m, error_var_m2)
+
     def _ready(self) -> bool:
         if self.buffer.filled < self.n_taps or self.stats is None:
             return False
@@ -388,10 +390,11 @@ class StreamingPredictor:
         window = buf.newest(self.n_taps)
         traj, z = d.apply(window, x)
         if self.adaptive is None:
-            return valid_prediction(tk, d, traj, res.keep(k, traj, d.var, d.std), z)
+            return valid_prediction(tk, d, traj, res.keep(k, traj, d.var, d.std), z,
+                                    res.keep_heave(k, z, d))
         fc = self.forecaster
         prior_std = res.published_std(d.var, d.std)
         out = self.adaptive.step(k, window, fc.model.gain @ fc.x, traj, prior_std)
         std = out.std if out.std is not None else prior_std
         res.store(k, out.trajectory, d.var, std)
-        return valid_prediction(tk, d, out.trajectory, std, z)
+        return valid_prediction(tk, d, out.trajectory, std, z, res.keep_heave(k, z, d))

@@ -20,15 +20,17 @@ def refilling_prediction(tk: float, plan: Plan) -> Prediction:
 
 
 def valid_prediction(tk: float, d: Derived, traj: np.ndarray, std: np.ndarray,
-                     z: np.ndarray | None) -> Prediction:
-    """The prediction of grid instant tk: pitch ``traj`` with ``std``, heave ``z`` (or None)."""
+                     z: np.ndarray | None, z_std: np.ndarray | None = None) -> Prediction:
+    """The prediction of grid instant tk: pitch ``traj`` with ``std``, heave ``z`` (or None)
+    with ``z_std`` (default the analytic ``d.heave_std``)."""
     plan = d.plan
     hi = plan.horizon_index
     pred = Prediction(tk, float(plan.horizons_s[hi]), float(traj[hi]), float(std[hi]),
                       plan.horizons_s, traj, std, VALID, plan.method)
     if z is not None:
-        pred.heave_m, pred.heave_std_m = float(z[hi]), float(d.heave_std[hi])
-        pred.heave_trajectory_m, pred.heave_trajectory_std_m = z, d.heave_std
+        z_std = d.heave_std if z_std is None else z_std
+        pred.heave_m, pred.heave_std_m = float(z[hi]), float(z_std[hi])
+        pred.heave_trajectory_m, pred.heave_trajectory_std_m = z, z_std
         pred.pitch_heave_cov = d.error.heave_pitch_cov
         pred.analytic_error, pred.rate_error = d.error, d.rate_error
     return pred

@@ -32,6 +32,7 @@ class LogMark:
     pitch: int | None  #: None: the pitch was not taken
     speed: int = -1
     yaw: int = -1
+    heave: int | None = -1  #: None: the heave was not taken (it goes with the pitch)
 
 
 class _Stream:
@@ -57,13 +58,14 @@ class _Stream:
 
 class RawInputLog:
     """Thread-safe log of the raw input of the last ``keep_s`` (arrival order): wave, pitch,
-    the ship's speed and yaw."""
+    the ship's speed and yaw, the measured heave ((z, error variance) values)."""
 
     def __init__(self, keep_s: float = 300.0):
         self.keep_s = keep_s
         self._lock = threading.Lock()
         self._waves, self._pitch = _Stream(), _Stream()
         self._speed, self._yaw = _Stream(), _Stream()
+        self._heave = _Stream()
 
     def keep_for(self, engine: StreamingPredictor) -> None:
         """Keep what an engine replacing ``engine`` would be warmed with."""
@@ -85,18 +87,23 @@ class RawInputLog:
     def add_yaw(self, t: float, yaw_rad: float) -> None:
         self._add(self._yaw, t, yaw_rad)
 
+    def add_heave(self, t: float, heave_m: float, error_var_m2: float) -> None:
+        self._add(self._heave, t, (heave_m, error_var_m2))
+
     def snapshot(self, seconds: float, with_pitch: bool) -> tuple[LogMark, RawHistory]:
         """The samples of the last ``seconds`` before the newest wave sample."""
         with self._lock:
             mark = LogMark(self._waves.n - 1, (self._pitch.n - 1) if with_pitch else None,
-                           self._speed.n - 1, self._yaw.n - 1)
+                           self._speed.n - 1, self._yaw.n - 1,
+                           (self._heave.n - 1) if with_pitch else None)
             if not self._waves.log:
                 return mark, RawHistory([], [])
             since = self._waves.log[-1][1] - seconds
             pitch = self._pitch.after(since) if with_pitch else []
+            heave = self._heave.after(since) if with_pitch else []
             return mark, RawHistory.from_pairs(self._waves.after(since), pitch,
                                                self._speed.after(since),
-                                               self._yaw.after(since))
+                                               self._yaw.after(since), heave)
 
     def since(self, mark: LogMark) -> RawHistory:
         """The samples that came after ``mark`` (pitch only if the mark took it)."""
@@ -104,7 +111,8 @@ class RawInputLog:
             return RawHistory.from_pairs(self._waves.since(mark.wave),
                                          self._pitch.since(mark.pitch),
                                          self._speed.since(mark.speed),
-                                         self._yaw.since(mark.yaw))
+                                         self._yaw.since(mark.yaw),
+                                         self._heave.since(mark.heave))
 
 
 @dataclass

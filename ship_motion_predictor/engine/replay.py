@@ -12,10 +12,12 @@ from .engine import StreamingPredictor
 @dataclass
 class RawHistory:
     """Raw samples as received: wave (stamp s, eta m), measured pitch (stamp s, rad), the
-    ship's speed (stamp s, m/s, /ship/velocity) and yaw (stamp s, rad ENU, /ship/imu).
+    ship's speed (stamp s, m/s, /ship/velocity) and yaw (stamp s, rad ENU, /ship/imu), and
+    the measured CG heave (stamp s, m, its error variance m^2: the settled output of
+    :class:`~..sensor.ship_heave.ShipHeave` on /ship/imu).
 
-    Pitch, speed and yaw stamps increase (a sample at or before its predecessor is rejected
-    by the engine).
+    Pitch, speed, yaw and heave stamps increase (a sample at or before its predecessor is
+    rejected by the engine).
     """
 
     wave_t: Sequence[float]
@@ -30,14 +32,19 @@ class RawHistory:
     #: bag's log times, the end of the sweep), in arrival order
     radar_scans: Sequence = ()
     radar_arrival_s: Sequence[float] = ()
+    heave_t: Sequence[float] = ()
+    heave_m: Sequence[float] = ()
+    heave_var_m2: Sequence[float] = ()
 
     @classmethod
-    def from_pairs(cls, waves, pitch=(), speed=(), yaw=()) -> RawHistory:
-        """From [(stamp, eta), ...], [(stamp, pitch), ...], [(stamp, V), ...] and
-        [(stamp, yaw), ...]."""
+    def from_pairs(cls, waves, pitch=(), speed=(), yaw=(), heave=()) -> RawHistory:
+        """From [(stamp, eta), ...], [(stamp, pitch), ...], [(stamp, V), ...],
+        [(stamp, yaw), ...] and [(stamp, (z, error variance)), ...]."""
         def split(pairs):
             return [t for t, _ in pairs], [v for _, v in pairs]
-        return cls(*split(waves), *split(pitch), *split(speed), *split(yaw))
+        return cls(*split(waves), *split(pitch), *split(speed), *split(yaw),
+                   heave_t=[t for t, _ in heave], heave_m=[v[0] for _, v in heave],
+                   heave_var_m2=[v[1] for _, v in heave])
 
 
 class _Feed:
@@ -62,14 +69,16 @@ def replay(engine: StreamingPredictor, history: RawHistory,
            trailing_pitch: bool = True) -> None:
     """Push ``history`` into ``engine``: for each wave sample, first the speed and yaw
     samples stamped at or before it (and the radar scans arrived by then), then the wave
-    sample, then every pitch sample stamped at or before it not yet fed (nothing from
-    after the current wave stamp).
+    sample, then every pitch (and then heave) sample stamped at or before it not yet fed
+    (nothing from after the current wave stamp).
 
     ``on_prediction`` gets every prediction made; ``trailing_pitch``: also feed the pitch
-    (and speed, yaw) stamped after the last wave sample (a record that ends with its waves:
-    False).
+    (and heave, speed, yaw) stamped after the last wave sample (a record that ends with its
+    waves: False).
     """
     pitch = _Feed(history.pitch_t, history.pitch_rad, engine.push_pitch)
+    heave = _Feed(history.heave_t, list(zip(history.heave_m, history.heave_var_m2)),
+                  lambda t, zr: engine.push_heave(t, *zr))
     ship = [_Feed(history.speed_t, history.speed_m_s, engine.push_speed),
             _Feed(history.yaw_t, history.yaw_rad, engine.push_yaw),
             _Feed(history.radar_arrival_s, history.radar_scans,
@@ -82,6 +91,7 @@ def replay(engine: StreamingPredictor, history: RawHistory,
             for p in preds:
                 on_prediction(p)
         pitch.upto(t)
+        heave.upto(t)
     if trailing_pitch:
-        for feed in (pitch, *ship):
+        for feed in (pitch, heave, *ship):
             feed.rest()

@@ -1,8 +1,10 @@
-"""Online scoring of the engine's own predictions against the measured pitch.
+"""Online scoring of the engine's own predictions against the measured pitch (or heave).
 
 Per horizon, exponentially weighted means of e^2, of the analytic variance v stated with the
 scored predictions, of theta^2 and of |e| <= std; the model-error term max(E_w[e^2] - E_w[v], 0)
-is added to the std.  The scores of target instant g enter it at grid sample
+is added to the std.  A measurement with a stated error variance r per sample (the measured
+heave) scores e^2 - r, its term may be negative (``shrink_floor``: the published variance
+max(v + term, shrink_floor v)).  The scores of target instant g enter it at grid sample
 g + ``pitch_max_lag_s`` / dt, in order of g, so the std does not depend on how the pitch and
 wave streams interleave.
 """
@@ -40,12 +42,22 @@ class ResidualSums:
                                                   self.within_1sigma, self.count)))
 
 
+PITCH_COUNTERS = ("pitch_received", "pitch_rejected", "pitch_scored", "pitch_late")
+
+
 class OnlineResiduals:
-    """Keeps the last predictions, scores them against :meth:`push_pitch`, folds the scores."""
+    """Keeps the last predictions, scores them against :meth:`push_pitch`, folds the scores.
+
+    ``names``: the counters of received, rejected, scored and late samples; ``shrink_floor``:
+    None for the non-negative term, else the signed one with that floor (module docstring)."""
 
     def __init__(self, config: StreamingConfig, n_h: int, counters: dict,
-                 on_grid_pitch: Callable[[int, float], None] | None = None):
+                 on_grid_pitch: Callable[[int, float], None] | None = None,
+                 names: tuple[str, str, str, str] = PITCH_COUNTERS,
+                 shrink_floor: float | None = None):
         c = config
+        self._received, self._rejected, self._scored, self._late = names
+        self.shrink_floor = shrink_floor
         self.on_grid_pitch = on_grid_pitch  #: gets (grid index, pitch) of each grid instant
         self.dt = c.grid_dt_s
         self.max_gap_s = c.max_gap_s
@@ -61,6 +73,8 @@ class OnlineResiduals:
         self._p_next_k: int | None = None
         self._pg_k = np.full(self._n_slots, NO_SLOT, dtype=np.int64)
         self._pg_y = np.zeros(self._n_slots)
+        self._pg_r = np.zeros(self._n_slots)  # stated error variance of the measurement
+        self._r = 0.0  # that of the sample being interpolated
         self.reset()
 
     def reset(self) -> None:
@@ -80,7 +94,7 @@ class OnlineResiduals:
         self._fold_next: int | None = None  # first target instant not folded yet
         self.sums = ResidualSums(np.zeros(n_h), np.zeros(n_h), np.zeros(n_h), np.zeros(n_h),
                                  np.zeros(n_h), np.zeros(n_h, dtype=np.int64))
-        self.model_err = np.zeros(n_h)  #: model-error variance term, rad^2
+        self.model_err = np.zeros(n_h)  #: model-error variance term, rad^2 (heave: m^2)
         self.model_err_on = False
         self._model_err_all = False  # every horizon has residual_min_samples scores
 
@@ -98,7 +112,11 @@ class OnlineResiduals:
 
     def published_std(self, var, std) -> np.ndarray:
         """The std to publish with a prediction that is not scored (warm start)."""
-        return np.sqrt(var + self.model_err) if self.model_err_on else std
+        if not self.model_err_on:
+            return std
+        if self.shrink_floor is None:
+            return np.sqrt(var + self.model_err)
+        return np.sqrt(np.maximum(var + self.model_err, self.shrink_floor * var))
 
     def keep(self, k: int, traj, var, std) -> np.ndarray:
         """The prediction made at grid instant k with its analytic std and variance (scored
@@ -127,24 +145,27 @@ class OnlineResiduals:
         for h in np.flatnonzero(ok).tolist():
             e = np.array([traj[h] - self._pg_y[ps[h]]])
             self._record(k + h, np.array([h]), e, var[h:h + 1], std[h:h + 1],
-                         float(self._pg_y[ps[h]]))
+                         float(self._pg_y[ps[h]]), float(self._pg_r[ps[h]]))
 
     # ------------------------------------------------------------------ pitch
     def new_pitch_stream(self) -> None:
         """The pitch stamps were re-based: the next sample starts afresh (as after a gap)."""
         self._p_last = None
 
-    def push_pitch(self, stamp_s: float, pitch_rad: float) -> int:
+    def push_pitch(self, stamp_s: float, pitch_rad: float, error_var: float = 0.0) -> int:
         """One measured pitch sample (s, rad, bow-down +), interpolated onto the grid (not
-        across gaps > ``max_gap_s``); returns the scores it made."""
+        across gaps > ``max_gap_s``); returns the scores it made.  ``error_var``: the
+        measurement's stated error variance, subtracted from the squared errors it scores."""
         cnt = self.counters
-        cnt["pitch_received"] += 1
+        cnt[self._received] += 1
         t, v = float(stamp_s), float(pitch_rad)
         prev = self._p_last
-        if not (math.isfinite(t) and math.isfinite(v)) or (prev is not None and t <= prev[0]):
-            cnt["pitch_rejected"] += 1
+        if not (math.isfinite(t) and math.isfinite(v) and math.isfinite(error_var)) or (
+                prev is not None and t <= prev[0]):
+            cnt[self._rejected] += 1
             return 0
         self._p_last = (t, v)
+        self._r = float(error_var)
         dt = self.dt
         tol = GRID_TOLERANCE_STEPS * dt
         scored = 0
@@ -170,6 +191,7 @@ class OnlineResiduals:
         ps = k % self._n_slots
         self._pg_k[ps] = k
         self._pg_y[ps] = y
+        self._pg_r[ps] = self._r
         src = k - self._h_idx
         slots = src % self._n_slots
         ok = self._slot_k[slots] == src
@@ -183,16 +205,18 @@ class OnlineResiduals:
             ss = slots[ok]
             e = self._slot_traj[ss, hh] - y
         self._record(k, hh, e, self._slot_var[ss, self._h_idx[hh]],
-                     self._slot_sd[ss, self._h_idx[hh]], y)
-        self.counters["pitch_scored"] += 1
+                     self._slot_sd[ss, self._h_idx[hh]], y, self._r)
+        self.counters[self._scored] += 1
         return int(e.size)
 
     # ---------------------------------------------------------------- folding
-    def _record(self, g: int, hh, e, v, sd, y: float) -> None:
-        """Queue the scores (horizons hh) of target instant g for folding at g + lag."""
+    def _record(self, g: int, hh, e, v, sd, y: float, err_var: float = 0.0) -> None:
+        """Queue the scores (horizons hh) of target instant g for folding at g + lag
+        (``err_var``: the measurement's error variance, taken out of e^2)."""
+        e2 = e * e - err_var if err_var else e * e
         if self._fold_next is not None and g < self._fold_next:  # later than pitch_max_lag_s
-            self.counters["pitch_late"] += 1
-            self._fold_into(self.sums, hh, e * e, v, (np.abs(e) <= sd).astype(float), y * y)
+            self.counters[self._late] += 1
+            self._fold_into(self.sums, hh, e2, v, (np.abs(e) <= sd).astype(float), y * y)
             self._update_model_error()
             return
         r = g % self._n_slots
@@ -201,7 +225,7 @@ class OnlineResiduals:
                 self._fold_rows([r])
             self._q_g[r] = g
             self._q_y2[r] = y * y
-        self._q_e2[r, hh] = e * e
+        self._q_e2[r, hh] = e2
         self._q_v[r, hh] = v
         self._q_c[r, hh] = np.abs(e) <= sd
         self._q_has[r, hh] = True
@@ -259,14 +283,15 @@ class OnlineResiduals:
 
     def _update_model_error(self) -> None:
         s = self.sums
+        lo = 0.0 if self.shrink_floor is None else -np.inf
         if self._model_err_all:
-            np.maximum((s.e2 - s.var) / s.weight, 0.0, out=self.model_err)
+            np.maximum((s.e2 - s.var) / s.weight, lo, out=self.model_err)
             return
         ready = s.count >= self.min_samples
         self._model_err_all = bool(ready.all())
         if ready.any():
             w = np.where(ready, s.weight, 1.0)
-            self.model_err = np.where(ready, np.maximum((s.e2 - s.var) / w, 0.0), 0.0)
+            self.model_err = np.where(ready, np.maximum((s.e2 - s.var) / w, lo), 0.0)
             self.model_err_on = True
 
     # ------------------------------------------------------------------ skill
@@ -293,23 +318,24 @@ class OnlineResiduals:
             y2 = y2 * d + float(self._q_y2[r])
             c1 = c1 * d + float(self._q_c[r, h])
             n += 1
+        e2, m = max(e2, 0.0), float(self.model_err[h])  # e2 < 0: the stated error too large
         return HorizonSkill(horizon_s, n,
                             relative_rms_error=math.sqrt(e2 / y2) if n and y2 > 0 else None,
                             rms_error_rad=math.sqrt(e2 / w) if n else None,
                             coverage_1sigma=c1 / w if n else None,
-                            model_error_std_rad=math.sqrt(float(self.model_err[h])))
+                            model_error_std_rad=math.copysign(math.sqrt(abs(m)), m))
 
     def online_skill(self, horizons_s: np.ndarray, pending: bool = True) -> OnlineSkill:
         """Running (EW) scores per horizon; NaN where none yet (see the engine's docstring)."""
         s = self._sums_with_pending() if pending else self.sums
-        n = s.count
+        n, e2, m = s.count, np.maximum(s.e2, 0.0), self.model_err
         with np.errstate(invalid="ignore", divide="ignore"):
             w = np.where(n > 0, s.weight, np.nan)
-            rel = np.sqrt(s.e2 / np.where(s.y2 > 0, s.y2, np.nan))
+            rel = np.sqrt(e2 / np.where(s.y2 > 0, s.y2, np.nan))
             return OnlineSkill(horizons_s.tolist(),
                                relative_rms_error=np.where(n > 0, rel, np.nan).tolist(),
-                               rms_error_rad=np.sqrt(s.e2 / w).tolist(),
+                               rms_error_rad=np.sqrt(e2 / w).tolist(),
                                stated_std_rad=np.sqrt(s.var / w).tolist(),
                                coverage_1sigma=(s.within_1sigma / w).tolist(),
-                               model_error_std_rad=np.sqrt(self.model_err).tolist(),
+                               model_error_std_rad=(np.sign(m) * np.sqrt(np.abs(m))).tolist(),
                                samples=n.tolist())

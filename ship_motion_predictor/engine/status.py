@@ -83,6 +83,9 @@ class EngineStatus:
     background_jobs_pending: int
     online_skill: HorizonSkill
     adaptive: AdaptiveStatus | None = None  #: method adaptive only
+    #: the same against the measured heave (m; ``rms_error_rad`` and ``model_error_std_rad``
+    #: in m), None without a heave kernel
+    heave_skill: HorizonSkill | None = None
     radar: object | None = None  #: method radar only: :class:`~.radar_method.RadarStatus`
 
 
@@ -96,5 +99,6 @@ def engine_status(e) -> EngineStatus:
         wave_model_refits=e.forecaster.refits, counters=dict(e.counters),
         background_jobs_pending=len(e.schedule.pending),
         online_skill=e.residuals.skill_at(hi, h_s),
+        heave_skill=e.residuals.heave.skill_at(hi, h_s) if e.heave_kernel is not None else None,
         adaptive=e.adaptive.status(h_s) if e.adaptive else None,
         radar=e.radar.status(e.last_grid_s) if e.radar is not None else None)

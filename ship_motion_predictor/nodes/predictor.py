@@ -7,7 +7,8 @@ make_engine`, the one ``evaluate`` runs offline); each completed grid step gives
 published at once on ``predicted_pitch`` and ``predicted_pitch_trajectory``
 (:mod:`.predictor_messages`) while it is valid, then its deck trajectory and landing-window
 call on ``/deck_motion_trajectory`` and ``/landing_window`` (:mod:`.predictor_deck`).
-``/ship/imu`` pitch scores the predictions online; parameter changes rebuild the engine off
+``/ship/imu`` pitch and heave (its specific force, :class:`~ship_motion_predictor.sensor.
+ship_heave.ImuHeave`) score the predictions online; parameter changes rebuild the engine off
 the data path (:mod:`.predictor_params`,
 :class:`~ship_motion_predictor.engine.rebuild.EngineRebuilder`).  Topics, parameters and
 diagnostics: docs/nodes/predictor.md.
@@ -38,6 +39,7 @@ from ..engine.background import ThreadedRunner
 from ..engine.rebuild import EngineRebuilder, RawInputLog
 from ..engine.setup import make_engine
 from ..radar_checks import ScanValidator
+from ..sensor.ship_heave import ImuHeave
 from . import predictor_inputs as inputs
 from . import predictor_messages as pm
 from . import predictor_params as pp
@@ -72,6 +74,7 @@ class PredictorNode(NodeBase):
         self.active_settings = settings
         self.wave_health = inputs.StreamHealth("/wave_height", inputs.WAVE_REJECTIONS, "accepted")
         self.imu_health = inputs.StreamHealth("/ship/imu", inputs.PITCH_REJECTIONS)
+        self.imu_heave = ImuHeave()  # the measured heave (scored once settled)
         self.input_log.keep_for(self.engine)
         self.rebuilds = 0
         self.rebuild_s = math.nan
@@ -194,8 +197,8 @@ class PredictorNode(NodeBase):
 
     # ------------------------------------------------------ other inputs
     def _on_imu(self, msg: Imu) -> None:
-        """Measured pitch: the engine scores its own earlier predictions (online skill) and
-        learns the model-error term of its std; kept for replay into rebuilt engines."""
+        """Measured pitch and heave: the engine scores its own earlier predictions (online
+        skill) and learns the model-error terms of its stds; kept for rebuilt engines."""
         t = stamp_s(msg.header.stamp)
         y = imu_pitch(msg.orientation)
         self._before_input()
@@ -203,6 +206,10 @@ class PredictorNode(NodeBase):
         self.engine.push_pitch(t, y)
         if self.imu_health.after(self.engine.counters, time.monotonic()):
             self.input_log.add_pitch(t, y)
+        z = self.imu_heave.sample(t, *pm.imu_force(msg))  # None while settling
+        if z is not None:
+            self.engine.push_heave(t, *z)
+            self.input_log.add_heave(t, *z)
         yaw = imu_yaw(msg.orientation)  # the ship's heading: the kernel follows beta
         if self.engine.push_yaw(t, yaw) is None:
             self.input_log.add_yaw(t, yaw)
@@ -253,6 +260,7 @@ class PredictorNode(NodeBase):
         values.update(pm.follow_values(e.follower, s, e.last_grid_s))
         values.update(st.counters)
         values.update(pm.skill_values(st.online_skill, s.skill_window_s))
+        values.update(pm.heave_values(st.heave_skill, self.imu_heave))
         values["background_jobs_pending"] = st.background_jobs_pending
         values.update(pm.adaptive_values(st.adaptive))
         values.update(pm.radar_values(st.radar, self.radar_checks))

@@ -32,6 +32,14 @@ def imu_yaw(q) -> float:
     return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
+def imu_force(msg) -> tuple[tuple, tuple, bool]:
+    """(orientation (x, y, z, w), specific force (x, y, z) m/s^2, whether the IMU gives it:
+    covariance[0] != -1, REP-145) of a sensor_msgs Imu."""
+    q, f = msg.orientation, msg.linear_acceleration
+    return ((q.x, q.y, q.z, q.w), (f.x, f.y, f.z),
+            msg.linear_acceleration_covariance[0] != -1.0)
+
+
 class PitchPose:
     """``predicted_pitch`` of a prediction (one message, refilled)."""
 
@@ -117,6 +125,26 @@ def skill_values(skill: HorizonSkill, window_s: float) -> dict:
             "skill_samples": skill.samples, "skill_rms_error_rad": num(skill.rms_error_rad),
             "skill_coverage_1sigma": num(skill.coverage_1sigma),
             "skill_model_error_std_rad": skill.model_error_std_rad}
+
+
+def heave_values(skill: HorizonSkill | None, imu_heave) -> dict:
+    """/diagnostics values of the heave skill at the published horizon, against the heave
+    measured from /ship/imu (scored once settled: ``heave_settled``); none without K_z."""
+    if skill is None:
+        return {}
+
+    def num(x):
+        return math.nan if x is None else x
+
+    est = imu_heave.estimate
+    sensor_var = est.error_variance
+    return {"heave_settled": est.settled, "heave_samples": skill.samples,
+            "heave_relative_rms_error": num(skill.relative_rms_error),
+            "heave_rms_error_m": num(skill.rms_error_rad),
+            "heave_coverage_1sigma": num(skill.coverage_1sigma),
+            "heave_model_error_std_m": skill.model_error_std_rad,
+            "heave_sensor_std_m": math.sqrt(sensor_var) if sensor_var >= 0 else math.nan,
+            "heave_imu_refused": imu_heave.refused}
 
 
 def follow_values(follower, settings, grid_s: float) -> dict:
