@@ -161,3 +161,50 @@ def test_short_crested_calibration_with_online_pitch():
         c1, c2 = np.array(on["coverage_1sigma"]), np.array(on["coverage_2sigma"])
         assert np.all(np.abs(c1 - 0.68) <= 0.10) and np.all(np.abs(c2 - 0.95) <= 0.10), (c1, c2)
         assert np.all(np.array(off["coverage_1sigma"]) < 0.58)  # the problem being fixed
+
+
+def test_evaluate_bag_measured_heave_and_without_imu_accel_the_old_heave_std(tmp_path):
+    """``evaluate`` on a bag whose /ship/imu gives its specific force scores the heave with the
+    measured heave (std calibrated at s = 2); the same bag without it gives the analytic heave
+    std exactly, as before; the pitch results are bit-identical either way."""
+    from dataclasses import replace
+
+    from ship_motion_predictor.app.evaluation import evaluate_bag, heave_score, run_stream
+    from ship_motion_predictor.app.ship_record import ShipRecord
+    from ship_motion_predictor.bags import trial_bags as bag_io
+    from ship_motion_predictor.engine.setup import EngineSetup, make_engine
+    from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY
+    from ship_motion_predictor.sim.simulator import TrialConfig, simulate
+
+    tr = simulate(TrialConfig(spreading_s=2.0, noise_m=0.05, duration_s=720.0, seed=12,
+                              imu_accel_noise_density=MRU5_NOISE_DENSITY,
+                              imu_accel_bias_m_s2=MRU5_BIAS_M_S2))
+    with_f = bag_io.write_trial(tmp_path / "with.mcap", tr)
+    tr.data["imu_specific_force"] = np.zeros_like(tr.data["imu_specific_force"])
+    no_f = bag_io.write_trial(tmp_path / "without.mcap", tr)
+    setup = EngineSetup(transfer_function=tr.sea.tf, speed_m_s=tr.config.speed_m_s,
+                        heading_rad=0.0, probe_x_m=tr.sea.probe_x_m)
+    hs = [0.0, 3.0, 6.0]
+    r1, r0 = (evaluate_bag(b, setup, hs, score_from_s=450.0) for b in (with_f, no_f))
+    for key in ("relative_rms_error", "coverage_1sigma", "coverage_2sigma", "series",
+                "online_skill", "heave_relative_rms_error"):
+        assert r0[key] == r1[key], key
+    assert r0["counters"]["heave_received"] == 0 and r1["counters"]["heave_scored"] > 2000
+    assert r1["heave_online_skill"]["samples"][0] > 2000
+    # the old heave std: the analytic one, as the engine published it without measured heave
+    engine = make_engine(setup.resolved())
+    rows = []
+    t_w, eta = bag_io.read_wave_height(no_f)
+    t_p, pitch = bag_io.read_pitch(no_f)
+    ship = ShipRecord.from_bag(no_f, setup.config.follow, "/ship/velocity", "/ship/imu")
+    stamps, _, _, valid = run_stream(engine, t_w, eta, t_p, pitch, ship=ship, on_prediction=(
+        lambda p: rows.append((p.heave_trajectory_m, np.sqrt(p.analytic_error.heave_var)
+                               if p.valid else p.heave_trajectory_std_m))))
+    z, z_std = (np.array(a) for a in zip(*rows))
+    t_h, heave = bag_io.read_point_z(no_f, "/sim/heave")
+    old = heave_score(stamps, z, valid, hs, t_h, heave, replace(setup.config),
+                      float(t_w[0]), z_std, 450.0)
+    assert {k: r0[k] for k in old} == old
+    c1, c2 = np.array(r1["heave_coverage_1sigma"]), np.array(r1["heave_coverage_2sigma"])
+    assert np.all(np.abs(c1 - 0.68) <= 0.1) and np.all(c2 >= 0.88), (c1, c2)
+    assert np.all(np.array(r0["heave_coverage_1sigma"]) < 0.5)  # the analytic: far too narrow
