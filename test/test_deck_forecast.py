@@ -79,6 +79,32 @@ def test_a_published_pitch_std_below_the_analytic_keeps_a_covariance_matrix(pred
         assert np.all(np.isfinite(traj.std_of("ramp_z")))
 
 
+def test_a_published_heave_std_from_measured_heave_scales_the_heave_rate(preds):
+    """The heave std learnt from the measured heave (larger or smaller than the analytic) sets
+    the heave variance and, by the same factor, the heave-rate variance; a smaller one shrinks
+    the covariances with it (correlation kept), a larger one leaves them alone; the analytic
+    one (no measured heave) gives the forecast exactly as before."""
+    p = preds[-1]
+    base = motion_forecast(p)
+    np.testing.assert_array_equal(base.rate_error.heave_var, p.rate_error.heave_var)
+    np.testing.assert_array_equal(base.error.heave_pitch_cov, p.pitch_heave_cov)
+    for scale in (0.75, 1.5):
+        q = replace(p, heave_trajectory_std_m=scale * p.heave_trajectory_std_m)
+        f = motion_forecast(q)
+        f.error.check(p.horizons_s.size)
+        f.rate_error.check(p.horizons_s.size)
+        np.testing.assert_allclose(f.error.heave_var, scale ** 2 * p.heave_trajectory_std_m ** 2)
+        np.testing.assert_allclose(f.rate_error.heave_var, scale ** 2 * p.rate_error.heave_var,
+                                   rtol=1e-9)
+        shrink = min(scale, 1.0)
+        np.testing.assert_allclose(f.error.heave_pitch_cov, p.pitch_heave_cov * shrink,
+                                   rtol=1e-9)
+        np.testing.assert_allclose(f.rate_error.heave_pitch_cov,
+                                   p.rate_error.heave_pitch_cov * shrink, rtol=1e-9)
+        np.testing.assert_array_equal(f.rate_error.pitch_var, base.rate_error.pitch_var)
+        assert np.all(np.isfinite(deck_forecast(q).std_of("ramp_vz")))
+
+
 def test_refilling_prediction_is_nan_and_red(preds):
     p = preds[0]
     assert not p.valid

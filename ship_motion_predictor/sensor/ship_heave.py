@@ -33,7 +33,7 @@ from .heave_compensation import HeaveFilter, vertical_acceleration
 DEFAULT_CORNER_HZ = 0.01
 DEFAULT_MAX_GAP_S = 1.0
 DEFAULT_SETTLE_FRACTION = 1e-3  #: settled when the start-up response is below this of its peak
-NOISE_TIME_CONSTANT_S = 60.0  #: EW memory of the accelerometer-noise estimate
+NOISE_TIME_CONSTANT_S = 300.0  #: EW memory of the accelerometer-noise estimate
 _GAIN_SPAN = 30.0  #: the impulse response is summed over this many filter time constants 1 / w_c
 
 

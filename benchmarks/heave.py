@@ -1,0 +1,188 @@
+#!/usr/bin/env python3
+"""Measured heave in the predictor: the heave std learnt from the heave measured by the ship
+IMU, against the analytic one.
+
+Trials (linear simulation of the built-in carrier, SS6, 20 kn, head seas, 5 cm probe noise,
+an MRU 5 accelerometer on /ship/imu: white noise 6e-4 m/s^2/sqrt(Hz) and 0.01 m/s^2 bias per
+axis, sim/mru.py): long-crested, cos^2s spreading s = 10 and s = 2; 30 min, seeds N and N+1
+(--quick: 20 min, seed N).  Each runs through the engine as ``evaluate`` runs it (method
+adaptive, the IMU's pitch fed online) twice: with the heave measured from the IMU's specific
+force and orientation (sensor/ship_heave.py ImuHeave, the node's code: fed once settled,
+266 s) and without it (the analytic heave std, as before).  Scored against the true CG heave
+for prediction instants t + T >= 600 s, pooled over the seeds.  Printed per sea and horizon
+(0, 3, 6, 9, 12 s):
+
+1. heave relative rms error (rms(predicted - true) / rms(true)): the same with and without
+   (the heave prediction is not corrected, only its std);
+2. % of heave errors inside 1 and 2 sigma of the published std, without and with (goal with:
+   62-74 % and 92-97 % at every horizon and sea);
+3. the pitch results with and without measured heave: bit-identical (goal);
+4. the sensor's stated error std against its actual error.
+
+    python benchmarks/heave.py [--quick] [--docs] [--json] [--seed N]
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
+
+from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
+from ship_motion_predictor.app.ship_record import ShipRecord  # noqa: E402
+from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
+from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
+from ship_motion_predictor.sensor.ship_heave import settled_heave  # noqa: E402
+from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY  # noqa: E402
+from ship_motion_predictor.sim.simulator import simulate  # noqa: E402
+
+HORIZONS_S = (0.0, 3.0, 6.0, 9.0, 12.0)
+SCORE_FROM_S = 600.0
+SEAS = (("long-crested", 0.0), ("s=10", 10.0), ("s=2", 2.0))
+GOAL_1SIGMA = (0.62, 0.74)
+GOAL_2SIGMA = (0.92, 0.97)
+
+
+def run(trial, ship: ShipRecord) -> dict:
+    """The engine over ``trial`` as ``evaluate`` runs it; per horizon the sums of the heave
+    errors (e^2, truth^2, n, inside 1 and 2 sigma) and the pitch trajectories and stds."""
+    setup = common.trial_setup(trial, StreamingConfig(method="adaptive")).resolved()
+    engine = make_engine(setup)
+    rows = []
+    t0 = time.perf_counter()
+    stamps, traj, stds, valid = run_stream(
+        engine, trial.t_s, trial["eta_probe"], trial.t_s, trial["imu_pitch"],
+        on_prediction=lambda p: rows.append((p.heave_trajectory_m, p.heave_trajectory_std_m)),
+        ship=ship)
+    wall = time.perf_counter() - t0
+    z, z_std = (np.array(a) for a in zip(*rows))
+    dt = setup.config.grid_dt_s
+    t_start = float(trial.t_s[0])
+    sums = {}
+    for h in HORIZONS_S:
+        j = int(round(h / dt))
+        ok = (valid & np.isfinite(z[:, j]) & (stamps + h >= t_start + SCORE_FROM_S)
+              & (stamps + h <= trial.t_s[-1]))
+        truth = np.interp(stamps[ok] + h, trial.t_s, trial["heave"])
+        e = z[ok, j] - truth
+        r = np.abs(e) / z_std[ok, j]
+        sums[h] = [float(np.sum(e ** 2)), float(np.sum(truth ** 2)), int(ok.sum()),
+                   int(np.sum(r <= 1.0)), int(np.sum(r <= 2.0))]
+    return {"sums": sums, "pitch": (traj, stds, valid), "wall_s": wall,
+            "heave_scored": engine.counters["heave_scored"]}
+
+
+def pooled(results) -> dict:
+    """Per horizon: (relative rms error, share inside 1 sigma, inside 2 sigma)."""
+    out = {}
+    for h in HORIZONS_S:
+        e2, y2, n, in1, in2 = (sum(r["sums"][h][i] for r in results) for i in range(5))
+        out[h] = (math.sqrt(e2 / y2) if y2 > 0 else math.nan, in1 / n if n else math.nan,
+                  in2 / n if n else math.nan)
+    return out
+
+
+def sensor_error(trial, heave) -> tuple[float, float]:
+    """(stated, actual) rms error of the measured heave (m) over its settled samples."""
+    t, z, var = heave
+    actual = z - np.interp(t, trial.t_s, trial["heave"])
+    return math.sqrt(float(np.mean(var))), math.sqrt(float(np.mean(actual ** 2)))
+
+
+ABOUT = """The heave std published with the predictions, learnt online from the heave the ship
+IMU measures (its specific force double-integrated, drift-free, once settled), against the
+analytic heave std (which assumes long-crested seas).  Linear-simulation trials of the
+built-in carrier, SS6, 20 kn, head seas, 5 cm probe noise, an MRU 5 accelerometer, method
+adaptive; heave scored against the true CG heave from 600 s on."""
+
+
+def in_goal(x: float, goal) -> bool:
+    return goal[0] <= x <= goal[1]
+
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__.split("\n")[1], "20-min trials, one seed")
+    args = ap.parse_args(argv)
+    page = common.Report(args, __file__, "Measured heave", ABOUT, argv)
+    duration = 1200.0 if args.quick else 1800.0
+    seeds = [args.seed] if args.quick else [args.seed, args.seed + 1]
+    results, sensors, identical, wall = {}, {}, {}, []
+    for name, spreading in SEAS:
+        results[name] = {"without": [], "with": []}
+        sensors[name], identical[name] = [], True
+        for seed in seeds:
+            c = common.condition(name, spreading=spreading)
+            trial = simulate(replace(common.trial_config(c, duration, seed),
+                                     imu_accel_noise_density=MRU5_NOISE_DENSITY,
+                                     imu_accel_bias_m_s2=MRU5_BIAS_M_S2))
+            heave = settled_heave(trial.t_s, trial["imu_orientation"],
+                                  trial["imu_specific_force"])
+            sensors[name].append(sensor_error(trial, heave))
+            ship = ShipRecord(*(np.zeros(0),) * 4, *heave)
+            off, on = run(trial, ShipRecord()), run(trial, ship)
+            identical[name] &= all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+                                   for a, b in zip(off["pitch"], on["pitch"]))
+            results[name]["without"].append(off)
+            results[name]["with"].append(on)
+            wall += [off["wall_s"], on["wall_s"]]
+    page.text(f"{len(seeds)} seed(s) ({', '.join(map(str, seeds))}), {duration / 60:g}-min "
+              f"trials, scored from {SCORE_FROM_S:g} s; engine wall time per trial "
+              f"{np.mean(wall):.0f} s (mean).  The measured heave enters once the sensor has "
+              f"settled (266 s after its start); its model-error term is used from "
+              f"300 scores per horizon on.")
+    page.heading("Heave error and calibration")
+    page.text("Relative rms error of the heave predictions (the same with and without the "
+              "measured heave: it changes the std only) and % inside 1 and 2 sigma of the "
+              "published heave std without (analytic) and with the measured heave, pooled "
+              f"over the seeds.  Goal with: {100 * GOAL_1SIGMA[0]:.0f}-"
+              f"{100 * GOAL_1SIGMA[1]:.0f} % inside 1 sigma, {100 * GOAL_2SIGMA[0]:.0f}-"
+              f"{100 * GOAL_2SIGMA[1]:.0f} % inside 2 sigma.")
+    rows, figures, met = [], {}, True
+    for name, _ in SEAS:
+        off, on = pooled(results[name]["without"]), pooled(results[name]["with"])
+        figures[name] = {"without": off, "with": on}
+        for h in HORIZONS_S:
+            ok = in_goal(on[h][1], GOAL_1SIGMA) and in_goal(on[h][2], GOAL_2SIGMA)
+            met &= ok
+            rows.append([name, f"{h:g}", common.fmt(off[h][0]), common.fmt(on[h][0]),
+                         common.fmt(100 * off[h][1], ".0f"), common.fmt(100 * off[h][2], ".0f"),
+                         common.fmt(100 * on[h][1], ".0f"), common.fmt(100 * on[h][2], ".0f"),
+                         "yes" if ok else "no"])
+    page.table(["sea", "horizon (s)", "error without", "error with", "1 sigma % without",
+                "2 sigma % without", "1 sigma % with", "2 sigma % with", "goal met"], rows)
+    page.text(f"Calibration goal met at every sea and horizon: {'yes' if met else 'no'}.  At "
+              "0-3 s in long-crested and s = 10 seas the heave error (2-5 cm) is no larger "
+              "than the heave sensor's own error (3.8 cm rms): the std there rests on the "
+              "sensor's stated error variance, and the realised sensor error over the term's "
+              "10-minute memory (slow, ~25 degrees of freedom) scatters about it, so the "
+              "coverage scatters most there.")
+    page.heading("Pitch and the heave sensor")
+    page.table(["sea", "pitch bit-identical with and without", "heave scores (with)",
+                "sensor stated error (cm)", "sensor actual error (cm)"],
+               [[name, "yes" if identical[name] else "no",
+                 sum(r["heave_scored"] for r in results[name]["with"]),
+                 common.fmt(100 * float(np.mean([s[0] for s in sensors[name]])), ".1f"),
+                 common.fmt(100 * float(np.mean([s[1] for s in sensors[name]])), ".1f")]
+                for name, _ in SEAS])
+    page.text("The sensor's stated error is the accelerometer noise it measures (third "
+              "differences of the vertical acceleration) through its filter; the actual "
+              "error of a 20-30 min record, nearly all below 0.05 Hz, scatters about it by "
+              "~15 %.  It is taken out of the squared errors the heave std learns from.")
+    common.emit_json(args, {"benchmark": "heave", "seeds": seeds, "duration_s": duration,
+                            "score_from_s": SCORE_FROM_S, "figures": figures,
+                            "goal_met": met, "pitch_identical": identical,
+                            "sensor_error_m": sensors})
+    page.finish()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
