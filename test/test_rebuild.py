@@ -105,3 +105,23 @@ def test_failed_rebuild_is_reported_and_nothing_installed():
     [(tag, reason)] = failures
     assert tag == 7 and "rao.csv" in reason
     assert rebuilder.ready is None
+
+
+def test_log_keeps_the_measured_heave_with_the_pitch():
+    """The measured heave ((z, error variance) per stamp) is replayed with the pitch: in a
+    snapshot that takes the pitch, in what came since, never without the pitch."""
+    log = RawInputLog(keep_s=10.0)
+    for i in range(100):
+        log.add_wave(i * 0.1, float(i))
+        log.add_heave(i * 0.1 + 0.05, 0.01 * i, 1e-3)
+    mark, hist = log.snapshot(2.0, with_pitch=True)
+    assert mark.heave == 99 and list(hist.heave_t) == pytest.approx(
+        [i * 0.1 + 0.05 for i in range(79, 100)])
+    assert hist.heave_m == pytest.approx([0.01 * i for i in range(79, 100)])
+    assert list(hist.heave_var_m2) == [1e-3] * 21
+    log.add_heave(10.05, 1.0, 2e-3)
+    rest = log.since(mark)
+    assert list(rest.heave_t) == [10.05] and rest.heave_m == [1.0] and rest.heave_var_m2 == [2e-3]
+    mark2, hist2 = log.snapshot(2.0, with_pitch=False)
+    assert mark2.heave is None and list(hist2.heave_t) == []
+    assert list(log.since(mark2).heave_t) == []
