@@ -45,11 +45,12 @@ def test_log_snapshot_and_since_take_every_sample_once():
 
 
 def test_rebuilt_engine_continues_exactly_and_counts_once():
-    """A rebuild (new horizon, pitch replayed) warmed from the log and caught up at install
-    gives the numbers of an engine with the new settings fed all the input in stamp order;
-    the counters continue the old engine's."""
+    """A rebuild (new horizon, pitch and measured heave replayed) warmed from the log and
+    caught up at install gives the numbers of an engine with the new settings fed all the
+    input in stamp order (the heave stds too); the counters continue the old engine's."""
     t, eta, pitch = _sea(300.0, seed=40)
     t = T0 + t
+    heave = 0.4 * np.roll(eta, 30)  # any measured heave: the scores must be the same
     old_cfg = StreamingConfig(method="hybrid", stamp_snap_steps=1e-4, residual_min_samples=50)
     setup = EngineSetup(config=old_cfg)
     runner = SynchronousRunner()
@@ -65,6 +66,8 @@ def test_rebuilt_engine_continues_exactly_and_counts_once():
         current.push(t[i], eta[i])
         log.add_pitch(t[i], pitch[i])
         current.push_pitch(t[i], pitch[i])
+        log.add_heave(t[i], heave[i], 1e-4)
+        current.push_heave(t[i], heave[i], 1e-4)
 
     for i in range(n1):
         data_path(i)
@@ -83,16 +86,21 @@ def test_rebuilt_engine_continues_exactly_and_counts_once():
     assert new.counters == old_counters | {"reconfigurations": 1}
     assert log.keep_s == pytest.approx(new.capacity * new.dt + 5.0)
     ref = make_engine(new_setup)
-    replay(ref, RawHistory(t[:n2], eta[:n2], t[:n2], pitch[:n2]))
+    replay(ref, RawHistory(t[:n2], eta[:n2], t[:n2], pitch[:n2], heave_t=t[:n2],
+                           heave_m=heave[:n2], heave_var_m2=[1e-4] * n2))
     for i in range(n2, t.size):
         a, b = new.push(t[i], eta[i]), ref.push(t[i], eta[i])
-        new.push_pitch(t[i], pitch[i])
-        ref.push_pitch(t[i], pitch[i])
+        for e in (new, ref):
+            e.push_pitch(t[i], pitch[i])
+            e.push_heave(t[i], heave[i], 1e-4)
         assert len(a) == len(b) == 1 and a[0].valid and a[0].horizon_s == pytest.approx(3.0)
         np.testing.assert_array_equal(a[0].trajectory_rad, b[0].trajectory_rad)
         np.testing.assert_array_equal(a[0].trajectory_std_rad, b[0].trajectory_std_rad)
+        np.testing.assert_array_equal(a[0].heave_trajectory_std_m, b[0].heave_trajectory_std_m)
     assert new.online_skill() == ref.online_skill()
-    assert new.residuals.model_err_on
+    assert new.residuals.model_err_on and new.residuals.heave.model_err_on
+    skill = new.residuals.heave.online_skill(new.horizons_s)
+    assert skill == ref.residuals.heave.online_skill(ref.horizons_s) and skill.samples[0] > 2000
 
 
 def test_failed_rebuild_is_reported_and_nothing_installed():
