@@ -5,11 +5,12 @@
 
 Seeded simulated trials: the built-in carrier, SS6, 20 kn, head seas unless stated, 5 cm probe
 noise, the radar at its defaults (``sim.wave_radar.RadarConfig``), 20 min (8 with
-``--quick``), scored after the first 5 min against the true pitch; the engine gets the ship
-IMU's pitch online (noise and bias) and the scans as a bag would deliver them (at the end of
-each sweep).  Per case and method: the relative rms pitch error at 0-60 s (mean over the
-seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and the wall time of
-the whole run (the engine in this process, synchronous background jobs).
+``--quick``), scored after the first 5 min against the true motion; the engine gets the ship
+IMU's pitch online (noise and bias), the heave it measures (an MRU 5 accelerometer's
+specific force, double-integrated, once settled) and the scans as a bag would deliver them
+(at the end of each sweep).  Per case and method: the relative rms pitch error at 0-60 s
+(mean over the seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and
+the wall time of the whole run (the engine in this process, synchronous background jobs).
 
 Landing windows (``--windows``; long-crested and s = 10): the calls of ``evaluate --windows``
 at k = 2 and by the probability rule, scored against the true deck motion (pitch, heave, ramp
@@ -52,6 +53,8 @@ from ship_motion_predictor.engine import radar_method  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.replay import RawHistory, replay  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
+from ship_motion_predictor.sensor.ship_heave import settled_heave  # noqa: E402
+from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY  # noqa: E402
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
 from ship_motion_predictor.sim.wave_radar import RadarConfig, WaveRadar  # noqa: E402
 
@@ -75,9 +78,13 @@ RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=
 def run(case: str, method: str, seed: int, duration_s: float, score_from_s: float,
         windows: bool = False) -> dict:
     trial_changes, radar_changes, _ = CASES[case]
-    cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05, **trial_changes)
+    cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05,
+                      imu_accel_noise_density=MRU5_NOISE_DENSITY,
+                      imu_accel_bias_m_s2=MRU5_BIAS_M_S2, **trial_changes)
     trial = simulate(cfg)
     t = cfg.start_stamp_ns * 1e-9 + trial.t_s
+    heave_t, heave_m, heave_var = settled_heave(t, trial["imu_orientation"],
+                                                trial["imu_specific_force"])
     scans, arrival = [], []
     if method == "radar":
         radar = WaveRadar(trial.sea, RadarConfig(**radar_changes))
@@ -88,7 +95,8 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
                         config=StreamingConfig(method=method, max_horizon_s=60.0))
     engine = make_engine(setup)
     history = RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
-                         radar_arrival_s=arrival)
+                         radar_arrival_s=arrival, heave_t=heave_t, heave_m=heave_m,
+                         heave_var_m2=heave_var)
     rows, forecasts, motion = [], [], []
     rec = WindowCalls(engine, RULES) if windows else None
 
