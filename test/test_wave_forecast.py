@@ -220,3 +220,48 @@ def test_phase_filter_is_filterpy_to_the_last_bit():
             kf.predict()
             kf.update(z)
         assert np.array_equal(ours.x, ref.x) and np.array_equal(ours.P, ref.P)
+
+
+def test_phase_filter_step_shares_the_covariance_to_the_last_bit():
+    """step() is predict() + update() bit for bit; filters holding one covariance under the
+    same matrices compute its step once (P does not depend on the data)."""
+    hs, tp = SEA_STATES[6]
+    trial = simulate(TrialConfig(hs_m=hs, tp_s=tp, noise_m=0.05, duration_s=200.0, seed=4))
+    eta = trial["eta_probe"]
+    cfg = WaveForecastConfig()
+    models = [fit_ar_model(eta[:1200], 0.1, cfg, 120, 170),
+              fit_ar_model(eta[300:1600], 0.1, cfg, 120, 170)]
+    p = cfg.order
+    shared = [wave_forecast.PhaseFilter(p) for _ in range(2)]
+    alone = [wave_forecast.PhaseFilter(p) for _ in range(2)]
+
+    def use(m, filters, R):
+        for kf in filters:
+            kf.F, kf.Q, kf.H, kf.R = m.F, m.Q, m.H, R
+
+    R0 = np.array([[models[0].r]])
+    use(models[0], shared, R0)
+    for kf in alone:
+        use(models[0], [kf], np.array([[models[0].r]]))
+        kf.P = models[0].p0.copy()
+    shared[0].P = models[0].p0.copy()
+    shared[1].share_covariance(shared[0])
+    for o, (a, b) in enumerate(zip(shared, alone)):
+        a.x = eta[1200 - 4 * p - o:1200 - o:4][::-1].reshape(p, 1).copy()
+        b.x = a.x.copy()
+    computed = 0
+    for i, z in enumerate(eta[1200::4]):
+        if i == 30:
+            use(models[1], shared, np.array([[models[1].r]]))
+            for kf in alone:
+                kf.F, kf.Q, kf.R = models[1].F, models[1].Q, np.array([[models[1].r]])
+        for j in range(2):
+            before = shared[j]._cov.next
+            shared[j].step(z + 0.01 * j)
+            computed += shared[j]._cov is not (before[5] if before else None)
+            alone[j].predict()
+            alone[j].update(z + 0.01 * j)
+            assert np.array_equal(shared[j].x, alone[j].x)
+            assert np.array_equal(shared[j].P, alone[j].P)
+    assert shared[0]._cov is shared[1]._cov
+    assert computed == len(eta[1200::4])  # one covariance step per pair of filter steps

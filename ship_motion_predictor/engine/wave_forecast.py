@@ -312,8 +312,7 @@ class KalmanWaveForecaster:
         if self.model is None:
             raise RuntimeError("install() needs the initial model (after a reset, step())")
         self.model = model
-        for kf in self._filters:
-            kf.F, kf.Q, kf.R = model.F, model.Q, np.array([[model.r]])
+        self._set_model(model)
         self.refits += 1
         self.version += 1
 
@@ -339,27 +338,33 @@ class KalmanWaveForecaster:
             return
         if not self.defer_refits and self._since_fit >= self.refit_samples:
             self.model = m = self._fit(history)
-            for kf in self._filters:
-                kf.F, kf.Q, kf.R = m.F, m.Q, np.array([[m.r]])
+            self._set_model(m)
             self._since_fit = 0
             self.version += 1
         self._current = self._k % d
-        kf = self._filters[self._current]
-        kf.predict()
-        kf.update(eta)
+        self._filters[self._current].step(eta)
+
+    def _set_model(self, m: ARStateSpace) -> None:
+        """The filters' matrices for model m (one R object: they share P's steps)."""
+        R = np.array([[m.r]])
+        for kf in self._filters:
+            kf.F, kf.Q, kf.R = m.F, m.Q, R
 
     def _init_filters(self, history) -> None:
-        """One filter per coarse phase, state taken from the record, P = steady-state P0."""
+        """One filter per coarse phase, state taken from the record, P = steady-state P0
+        (one :class:`~.phase_filter.Covariance`: equal P, so one step for all)."""
         c, m = self.config, self.model
         d, p = c.decimation, c.order
         data = np.asarray(history(d * p + d), dtype=float)
         self._filters = []
         for _ in range(d):
             kf = PhaseFilter(p)
-            kf.F, kf.Q, kf.H = m.F, m.Q, m.H
-            kf.R = np.array([[m.r]])
-            kf.P = m.p0.copy()
+            kf.H = m.H
             self._filters.append(kf)
+        self._set_model(m)
+        self._filters[0].P = m.p0.copy()
+        for kf in self._filters[1:]:
+            kf.share_covariance(self._filters[0])
         for o in range(d):  # filter of phase (k - o) mod d last saw sample k - o
             f = (self._k - o) % d
             idx = data.size - 1 - o - d * np.arange(p)
