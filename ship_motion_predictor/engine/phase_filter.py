@@ -7,6 +7,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def companion_congruence(F2: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """F P F' for a companion F = [a'; I 0] (p >= 2) from its first two rows F2 (C-ordered):
+    P shifted down a row and right a column, row 0 a' P and column 0 (F P) a from BLAS
+    products on two rows, the numbers of the full products (see :class:`PhaseFilter`)."""
+    FP = np.empty_like(P)
+    FP[1:] = P[:-1]
+    FP[0] = np.dot(F2, P)[0]
+    FPF = np.empty_like(P)
+    FPF[:, 1:] = FP[:, :-1]
+    FPF[:, 0] = np.dot(FP, F2.T)[:, 0]
+    return FPF
+
+
 class Covariance:
     """A posterior covariance P (m^2), shared by the filters that hold equal ones, with the
     step computed from it: (F, Q, H, R, gain K, next Covariance).
@@ -100,12 +113,7 @@ class PhaseFilter:
         F = self._F
         if not self._companion:
             return np.dot(np.dot(F, P), F.T) + self.Q
-        FP = np.empty_like(P)
-        FP[1:] = P[:-1]
-        FP[0] = np.dot(self._F2, P)[0]
-        FPF = np.empty_like(P)
-        FPF[:, 1:] = FP[:, :-1]
-        FPF[:, 0] = np.dot(FP, self._F2.T)[:, 0]
+        FPF = companion_congruence(self._F2, P)
         FPF += self.Q
         return FPF
 

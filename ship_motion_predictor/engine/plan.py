@@ -31,6 +31,8 @@ class Plan:
     kernel: object
     serial: int = field(default_factory=itertools.count().__next__)
     heave: Plan | None = None  #: the same matrices of K_z (None: pitch only)
+    #: what :func:`derive` computes from the plan alone (its error weights), kept
+    memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
 
 def build_plan(kernel: Callable, config: StreamingConfig, n_fine: int,
@@ -121,6 +123,21 @@ class ErrorMatrices:
 
 def error_weights(plan: Plan, error_cov: np.ndarray | None) -> ErrorWeights:
     """:class:`ErrorWeights` of a plan (``beyond`` only for the hybrid with a wave model)."""
+    key = ("weights", error_cov is not None)
+    if key not in plan.memo:
+        plan.memo[key] = _error_weights(plan, error_cov)
+    return plan.memo[key]
+
+
+def _rate_weights(plan: Plan, error_cov: np.ndarray | None, dt: float) -> ErrorWeights:
+    """``error_weights(plan, error_cov).rate(dt)``, kept with the plan."""
+    key = ("rate", error_cov is not None, dt)
+    if key not in plan.memo:
+        plan.memo[key] = error_weights(plan, error_cov).rate(dt)
+    return plan.memo[key]
+
+
+def _error_weights(plan: Plan, error_cov: np.ndarray | None) -> ErrorWeights:
     L = plan.w_future.shape[1]
     wf = plan.w_future
     wb = None
@@ -154,29 +171,38 @@ def error_matrices(plan: Plan, acov: np.ndarray, noise_var: float,
     return ErrorMatrices(r_sig[idx], S, r_sig[idx_t], noise_var)
 
 
-def _form(a: np.ndarray, M: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise bilinear forms a[h] M b[h]'."""
-    return np.sum((a @ M) * b, axis=1)
+def _form(aM: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise bilinear forms a[h] M b[h]' of the products aM = a M."""
+    return np.sum(aM * b, axis=1)
+
+
+def left_products(a: ErrorWeights, m: ErrorMatrices) -> tuple:
+    """The products a M of :func:`error_covariance`'s forms (a_f S or a_f R, a_b (R - S),
+    a_tail R): the same for every b."""
+    if m.S is not None:
+        return a.future @ m.S, a.beyond @ (m.R - m.S), a.tail @ m.R_tail
+    return a.future @ m.R, None, a.tail @ m.R_tail
 
 
 def error_covariance(a: ErrorWeights, b: ErrorWeights, m: ErrorMatrices,
-                     config: StreamingConfig) -> np.ndarray:
+                     config: StreamingConfig, left: tuple | None = None) -> np.ndarray:
     """Per-horizon error covariance of two weight sets (a is b: the variance;
     docs/how_it_works.md, "The standard deviation"):
     a_f' S b_f + a_b' (R - S) b_b + a_tail' R b_tail + r_noise a.b + floor.
 
     The variance clamps the beyond-forecast term at 0 and adds the floor (fraction x model
     std)^2 + std_floor^2; a cross covariance has neither (the two transfer functions' errors
-    are taken as independent).
+    are taken as independent).  ``left``: a's :func:`left_products` if already computed.
     """
     same = a is b
+    fore, beyond, tail = left if left is not None else left_products(a, m)
     if m.S is not None:
-        v_fore = _form(a.future, m.S, b.future)
-        v_beyond = _form(a.beyond, m.R - m.S, b.beyond)
+        v_fore = _form(fore, b.future)
+        v_beyond = _form(beyond, b.beyond)
         var = v_fore + (np.maximum(v_beyond, 0.0) if same else v_beyond)
     else:
-        var = _form(a.future, m.R, b.future)
-    var = var + _form(a.tail, m.R_tail, b.tail)
+        var = _form(fore, b.future)
+    var = var + _form(tail, b.tail)
     var = var + m.noise_var * np.sum(a.rev * b.rev, axis=1)
     if same:  # model variance (full causal kernel on the true elevation) for the floor
         model_var = float(a.full[0] @ m.R @ a.full[0])
@@ -198,9 +224,10 @@ def motion_covariance(pitch: ErrorWeights, heave: ErrorWeights, m: ErrorMatrices
     """The joint (heave, pitch) error covariance per horizon; the cross term a' M b within
     the Cauchy-Schwarz bound (so each 2 x 2 matrix is one)."""
     vp = error_covariance(pitch, pitch, m, config) if pitch_var is None else pitch_var
-    vz = error_covariance(heave, heave, m, config)
+    left = left_products(heave, m)  # heave's a M: of its variance and of the cross term
+    vz = error_covariance(heave, heave, m, config, left)
     bound = np.sqrt(vp * vz)
-    cov = np.clip(error_covariance(heave, pitch, m, config), -bound, bound)
+    cov = np.clip(error_covariance(heave, pitch, m, config, left), -bound, bound)
     return MotionCovariance(vz, vp, cov)
 
 
@@ -249,5 +276,6 @@ def derive(plan: Plan, model, stats: RecordStatistics, config: StreamingConfig) 
         d.error = motion_covariance(wp, wz, m, config, pitch_var=var)
         d.heave_std = np.sqrt(d.error.heave_var)
         dt = config.grid_dt_s
-        d.rate_error = motion_covariance(wp.rate(dt), wz.rate(dt), m, config)
+        d.rate_error = motion_covariance(_rate_weights(plan, error_cov, dt),
+                                         _rate_weights(hp, error_cov, dt), m, config)
     return d

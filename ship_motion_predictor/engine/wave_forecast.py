@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .phase_filter import PhaseFilter
+from .phase_filter import PhaseFilter, companion_congruence
 
 
 @dataclass
@@ -195,8 +195,9 @@ def build_state_space(a, q: float, r: float, decimation: int, n_fine: int,
     # steady-state posterior covariance by Riccati iteration (rank-one update, H = e1')
     P = np.eye(p) * max(r, 1e-12 * max(q, 1e-12))
     scale = max(q, r, 1e-300)
+    F2 = np.ascontiguousarray(F[:2])
     for it in range(20 * p):
-        Pp = F @ P @ F.T
+        Pp = companion_congruence(F2, P) if p >= 2 else F @ P @ F.T
         Pp[0, 0] += q
         s = Pp[0, 0] + r
         if s <= 0:
