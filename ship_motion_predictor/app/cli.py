@@ -164,7 +164,7 @@ def trial_conditions(args, meta: dict):
 
 
 def evaluate_result(args, path: str) -> dict:
-    """``evaluate`` of one bag: the result dict (``series`` included)."""
+    """``evaluate`` of one bag: the result dict (``series`` with --plot)."""
     from ..bags import trial_bags as bag_io
     from .evaluation import evaluate_bag
 
@@ -173,7 +173,7 @@ def evaluate_result(args, path: str) -> dict:
                if args.windows else None)
     return evaluate_bag(path, setup, horizons_s=args.horizons,
                         online_pitch=not args.no_online_pitch, windows=windows,
-                        score_from_s=args.score_from_s)
+                        score_from_s=args.score_from_s, series=bool(args.plot))
 
 
 def evaluate_waves_result(args, path: str) -> dict:

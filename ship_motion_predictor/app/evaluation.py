@@ -231,7 +231,8 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
                  series_horizon_s: float | None = None, wave_topic: str = "/wave_height",
                  pitch_topic: str = "/ship/imu", online_pitch: bool = True,
                  heave_topic: str = "/sim/heave", windows: dict | None = None,
-                 score_from_s: float = 0.0, velocity_topic: str = "/ship/velocity") -> dict:
+                 score_from_s: float = 0.0, velocity_topic: str = "/ship/velocity",
+                 series: bool = True) -> dict:
     """``ship-motion-predictor evaluate``: the engine of ``setup`` over a bag's wave record.
 
     Predictions are scored against the pitch of ``pitch_topic``, and the heave ones
@@ -245,16 +246,18 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
     ``score_from_s``: score only the instants at least this long after the first wave sample
     (``result["scored_window"]`` says which); the engine still runs over the whole record.
     The kernel follows the speed of ``velocity_topic`` and the yaw of ``pitch_topic`` as
-    ``setup.config.follow`` says, as the node does (``result["kernel_swaps"]``).
-    """
+    ``setup.config.follow`` says, as the node does (``result["kernel_swaps"]``).  The bag is
+    read in one pass.  ``series=False``: no ``series`` (it is for plotting)."""
     from ..bags import trial_bags as bag_io
     from .window_evaluation import WindowCalls, bag_actual_motion, window_result
 
     horizons = [float(h) for h in horizons_s]
     base = setup.config
     cfg = replace(base, max_horizon_s=max(base.max_horizon_s, max(horizons)))
-    t_wave, eta = bag_io.read_point_z(path, wave_topic)
-    t_pitch, pitch, pitch_rate = bag_io.read_attitude(path, topic=pitch_topic)
+    bag = bag_io.BagTopics(path, [wave_topic, pitch_topic, heave_topic, velocity_topic]
+                           + ([bag_io.TRUE_IMU] if windows else []))
+    t_wave, eta = bag_io.read_point_z(bag, wave_topic)
+    t_pitch, pitch, pitch_rate = bag_io.read_attitude(bag, topic=pitch_topic)
     if t_wave.size < 2:
         raise bag_io.BagError(f"{path}: {wave_topic} holds fewer than two samples")
     if t_pitch.size < 2:
@@ -262,8 +265,8 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
     if windows and not online_pitch:
         raise ValueError("landing windows need the online pitch (their trust horizon)")
     t_heave = true_heave = None
-    if heave_topic and heave_topic in bag_io.list_topics(path):
-        t_heave, true_heave = bag_io.read_point_z(path, heave_topic)
+    if heave_topic and heave_topic in bag.topics:
+        t_heave, true_heave = bag_io.read_point_z(bag, heave_topic)
     setup = replace(setup, config=cfg).resolved()
     engine = make_engine(setup)
     extra = (t_pitch, pitch) if online_pitch else (None, None)
@@ -275,7 +278,7 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
         if calls is not None:
             calls(p)
 
-    ship = ShipRecord.from_bag(path, cfg.follow, velocity_topic, pitch_topic)
+    ship = ShipRecord.from_bag(bag, cfg.follow, velocity_topic, pitch_topic)
     radar = None
     if cfg.method == "radar":  # the scans of /wave_radar/elevation (BagError without)
         from ..bags.radar_scans import read_radar_scans
@@ -296,7 +299,7 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
                                float(t_wave[0]), z_std, score_from_s))
     if calls is not None:
         actual, pitch_source = bag_actual_motion(
-            path, (pitch_topic, t_pitch, pitch, pitch_rate), t_heave, true_heave, cfg.grid_dt_s,
+            bag, (pitch_topic, t_pitch, pitch, pitch_rate), t_heave, true_heave, cfg.grid_dt_s,
             float(stamps[valid][0]) if valid.any() else float(stamps[-1]))
         res["windows"] = window_result(calls, actual, heave_topic if t_heave is not None
                                        else "none (pitch part only)", pitch_source)
@@ -305,7 +308,13 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
                          "probe_x_m": setup.probe_x_m,
                          "effective_length_s": cfg.effective_length_s,
                          "rate_hz": 1.0 / cfg.grid_dt_s}
-    sh = series_horizon_s
+    return {**res, "series": _series(engine, cfg, horizons, series_horizon_s, stamps, traj,
+                                     stds, valid, t_wave, t_pitch, pitch)} if series else res
+
+
+def _series(engine, cfg, horizons, sh, stamps, traj, stds, valid, t_wave, t_pitch,
+            pitch) -> dict:
+    """:func:`evaluate_bag`'s ``series``: the prediction at one horizon and the kernel."""
     if sh is None:
         sh = max([h for h in horizons if h <= 6.0] or [horizons[0]])
     j = int(round(sh / cfg.grid_dt_s))
@@ -313,13 +322,11 @@ def evaluate_bag(path, setup: EngineSetup, horizons_s=(0.0, 2.0, 4.0, 6.0, 8.0),
           & (stamps >= t_wave[0] + cfg.effective_length_s + sh - 1e-9)
           & (stamps + sh <= t_pitch[-1]))
     t_for = stamps[ok] + sh
-    res["series"] = {"horizon_s": sh, "t_s": (t_for - t_wave[0]).tolist(),
-                     "predicted_rad": traj[ok, j].tolist(), "std_rad": stds[ok, j].tolist(),
-                     "measured_rad": np.interp(t_for, t_pitch, pitch).tolist()}
     tk = np.arange(-10.0, cfg.effective_length_s + sh + cfg.grid_dt_s / 2, cfg.grid_dt_s)
-    res["series"]["kernel_t_s"] = tk.tolist()
-    res["series"]["kernel_rad_per_m_s"] = engine.kernel(tk).tolist()
-    return res
+    return {"horizon_s": sh, "t_s": (t_for - t_wave[0]).tolist(),
+            "predicted_rad": traj[ok, j].tolist(), "std_rad": stds[ok, j].tolist(),
+            "measured_rad": np.interp(t_for, t_pitch, pitch).tolist(),
+            "kernel_t_s": tk.tolist(), "kernel_rad_per_m_s": engine.kernel(tk).tolist()}
 
 
 def format_table(result: dict) -> str:

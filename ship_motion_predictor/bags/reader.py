@@ -15,8 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import get_chunk_data_stream
 from zstandard import ZstdError
 
 from . import messages
@@ -27,6 +31,9 @@ from .salvage import MAGIC, PROFILE
 
 #: what reading a damaged file raises (bad records, chunk CRCs, compressed data)
 DAMAGE = (McapError, ValueError, EOFError, struct.error, ZstdError)
+_RECORD = struct.Struct("<BQ")  #: a record's opcode and content length
+_MESSAGE = struct.Struct("<HIQ")  #: a message's channel id, sequence, log time
+MESSAGE_OPCODE = int(Opcode.MESSAGE)
 
 
 @dataclasses.dataclass
@@ -178,11 +185,14 @@ class BagReader:
         data = {name: TopicData(self.topics[name].type, [], [],
                                 self._definition(self.topics[name])) for name in names}
         try:
-            for _s, channel, msg in self._reader.iter_messages(topics=names,
-                                                               log_time_order=False):
-                d = data[channel.topic]
-                d.log_times.append(msg.log_time)
-                d.payloads.append(msg.data)
+            if self.summary.chunk_indexes:
+                self._scan_chunks({self.topics[n].channel_id: data[n] for n in names})
+            else:  # no index: mcap's linear reader
+                for _s, channel, msg in self._reader.iter_messages(topics=names,
+                                                                   log_time_order=False):
+                    d = data[channel.topic]
+                    d.log_times.append(msg.log_time)
+                    d.payloads.append(msg.data)
         except DAMAGE as exc:
             raise BagError(f"{self.path} is damaged ({exc}): {_recover_hint(self.path)}") \
                 from None
@@ -192,6 +202,34 @@ class BagReader:
                 d.log_times = [d.log_times[i] for i in order]
                 d.payloads = [d.payloads[i] for i in order]
         return data
+
+    def _scan_chunks(self, wanted: dict[int, TopicData]) -> None:
+        """The messages of the channels ``wanted`` (id -> TopicData), in file order (the
+        order of mcap's reader without log-time ordering), straight from the chunk records
+        (opcode, length, then channel id u16, sequence u32, log time u64, publish time u64,
+        data), without a record object per message; chunk CRCs checked."""
+        rec, head = _RECORD.unpack_from, _MESSAGE.unpack_from
+        for ci in self.summary.chunk_indexes:
+            ids = ci.message_index_offsets
+            if ids and not any(c in wanted for c in ids):
+                continue
+            self._f.seek(ci.chunk_start_offset + 1 + 8)
+            stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(self._f)),
+                                                 validate_crc=True)
+            buf = stream.read(size)
+            pos = 0
+            while pos < size:
+                op, length = rec(buf, pos)
+                end = pos + 9 + length
+                if end > size:
+                    raise McapError(f"a chunk record runs {end - size} bytes past its chunk")
+                if op == MESSAGE_OPCODE:
+                    cid, _seq, log_time = head(buf, pos + 9)
+                    d = wanted.get(cid)
+                    if d is not None:
+                        d.log_times.append(log_time)
+                        d.payloads.append(buf[pos + 31:end])
+                pos = end
 
     def _definition(self, topic: TopicInfo) -> str | None:
         schema = self.summary.schemas.get(self.summary.channels[topic.channel_id].schema_id)

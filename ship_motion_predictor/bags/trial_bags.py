@@ -46,6 +46,7 @@ from ..files import replacing
 from ..physics.rotations import pitch_from_quaternion as quaternion_pitch
 from ..physics.rotations import yaw_from_quaternion as quaternion_yaw
 from . import messages as rm
+from .bag_topics import BagTopics
 from .cdr_layout import fixed_layout, float64_fields, header_stamps_s
 from .errors import BagError
 from .extra_topics import ExtraTopic, PendingTopic
@@ -272,22 +273,31 @@ def write_wave_record(path, record) -> Path:
 
 # -- reading --------------------------------------------------------------------------------
 
+# The readers take a bag's path, or a BagTopics (topics read in one pass) in its place.
+
 def list_topics(path) -> dict:
     """topic -> (ROS type, message count) of a bag."""
+    if isinstance(path, BagTopics):
+        return dict(path.topics)
     with BagReader(path) as bag:
         return {t.name: (t.type, t.message_count) for t in bag.topics.values()}
 
 
 def read_metadata(path, name: str = TRIAL_METADATA_NAME) -> dict:
     """The metadata record ``name`` (default: the trial's) as a dict of strings ({} if none)."""
+    if isinstance(path, BagTopics):
+        return path.metadata(name)
     with BagReader(path) as bag:
         return bag.metadata().get(name, {})
 
 
 def _read(path, topic: str, wanted: str | None = None) -> TopicData:
     """One topic of a bag, checked to have type ``wanted``."""
-    with BagReader(path) as bag:
-        data = bag.raw_topics([topic])[topic]
+    if isinstance(path, BagTopics):
+        data = path.topic(topic)
+    else:
+        with BagReader(path) as bag:
+            data = bag.raw_topics([topic])[topic]
     if wanted is not None and rm.normalize_type(data.type) != wanted:
         raise BagError(f"{path}: topic {topic} has type {data.type}, expected {wanted}")
     return data
