@@ -17,8 +17,13 @@
   job included); also the wall time of the jobs themselves and the waits for unfinished ones.
 * Offline evaluation: ``evaluation.evaluate`` of a 20-minute trial (streaming path, online
   pitch on, 13 horizons), as a multiple of real time.
+* The ``evaluate`` command on a bag: ``ship-motion-predictor evaluate BAG --horizons 0,3,6,9
+  --method M`` of a 1-h trial bag (``--quick``: 10 min) as a process (start-up, reading the
+  bag, the engine with the kernel following the ship, scoring), trial span over wall time,
+  for hybrid and adaptive; and two such bags with ``--jobs 1`` and ``--jobs 2`` (hybrid).
 
-Targets: < 200 us median per step; >= 200x real time.  The machine is shared (2 cores), so
+Targets: < 200 us median per step; >= 200x real time (``evaluate`` of a bag: >= 1000x
+hybrid, >= 500x adaptive; --jobs 2 ~2x --jobs 1).  The machine is shared (2 cores), so
 figures vary from run to run by tens of per cent.
 
     python benchmarks/compute.py [--quick] [--docs] [--json]
@@ -33,7 +38,9 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 
@@ -44,6 +51,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import evaluate  # noqa: E402
+from ship_motion_predictor.bags.trial_bags import write_trial  # noqa: E402
 from ship_motion_predictor.engine.background import ThreadedRunner  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
@@ -106,6 +114,48 @@ multiple of real time, on a linear-simulation trial of the carrier (SS6, 20 kn, 
 These are wall times: they depend on the machine and on the load shown above."""
 
 METHODS = ("adaptive", "kernel", "hybrid")
+BAG_METHODS = ("hybrid", "adaptive")
+BAG_HORIZONS = "0,3,6,9"
+
+
+def evaluate_command(bags: list[str], method: str, jobs: int | None = None) -> float:
+    """Wall time (s) of ``ship-motion-predictor evaluate BAGS`` as a process."""
+    cmd = [sys.executable, "-m", "ship_motion_predictor.app.cli", "evaluate", *bags,
+           "--horizons", BAG_HORIZONS, "--method", method]
+    cmd += ["--jobs", str(jobs)] if jobs is not None else []
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    return time.perf_counter() - t0
+
+
+def bag_evaluation(args, page, res) -> None:
+    """The ``evaluate`` command on trial bags (module docstring)."""
+    dur = 600.0 if args.quick else 3600.0
+    res["evaluate_bag"] = out = {"duration_s": dur}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        bags = []
+        for seed in (args.seed, args.seed + 1):
+            trial, _ = common.simulate_condition(common.CONDITIONS[0], dur, seed)
+            bags.append(write_trial(os.path.join(tmp, f"trial_{seed}.mcap"), trial))
+        bags = [str(b) for b in bags]
+        for method in BAG_METHODS:
+            wall = evaluate_command(bags[:1], method)
+            out[method] = {"seconds": wall, "realtime_factor": dur / wall}
+            rows.append([f"{method}, 1 bag", f"{wall:.2f}", f"{dur / wall:.0f}x"])
+        for jobs in (1, 2):
+            wall = evaluate_command(bags, "hybrid", jobs)
+            out[f"hybrid_2_bags_jobs_{jobs}"] = {"seconds": wall,
+                                                 "realtime_factor": 2 * dur / wall}
+            rows.append([f"hybrid, 2 bags, --jobs {jobs}", f"{wall:.2f}",
+                         f"{2 * dur / wall:.0f}x"])
+    page.heading("The evaluate command on a bag")
+    page.text(f"``ship-motion-predictor evaluate BAG --horizons {BAG_HORIZONS} --method M`` "
+              f"as a process (start-up included) on a {dur / 60:g}-min trial bag of the "
+              f"default condition; the real-time factor is the trial span over the wall "
+              f"time (two bags: both spans).")
+    page.table(["command", "seconds", "real-time factor"], rows)
 
 
 def main(argv=None) -> int:
@@ -163,6 +213,7 @@ def main(argv=None) -> int:
     page.text(f"A {dur / 60:g}-min trial (``evaluation.evaluate``, streaming engine, online "
               f"pitch, 13 horizons).")
     page.table(["method", "seconds", "real-time factor"], rows)
+    bag_evaluation(args, page, res)
     common.emit_json(args, res)
     page.finish()
     return 0

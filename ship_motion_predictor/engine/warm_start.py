@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg import toeplitz
 
 from .config import StreamingConfig
 from .plan import Derived, Plan, RecordStatistics, derive, record_statistics
@@ -141,6 +140,8 @@ def run_warm_job(job: WarmJob) -> WarmLevel:
         blend = int(round(SENSOR_BLEND_S / dt))
         acov = autocovariance(job.data, job.data.size)
         acov[0] = max(acov[0] - stats.noise_variance, 0.0)  # of the elevation, not the noise
+        from scipy.linalg import toeplitz  # here: the engine imports without scipy
+
         R = toeplitz(heave_autocovariance(acov, job.plan.heave, age0 + job.end))
         for row, fill in enumerate(fills):
             if age0 + fill - job.m > blend:
