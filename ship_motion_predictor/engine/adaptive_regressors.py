@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from ..physics.kernel import phasors
+
 NO_INSTANT = np.iinfo(np.int64).min  #: empty ring slot (no grid index is ever this)
 
 
@@ -27,7 +29,7 @@ def correction_kernels(kernel, nodes_rel):
 
     def evaluate(t):
         t = np.asarray(t, float).reshape(-1)
-        return np.real(np.exp(1j * t[:, None] * kernel.omega_e[None, :]) @ cols)
+        return np.real(phasors(kernel.omega_e, t) @ cols)
     return evaluate
 
 

@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..physics.kernel import shared_phasors
 from . import kernel_swap as ks
 from .adaptive import AdaptiveCorrection
 from .background import BackgroundSchedule
@@ -77,9 +78,10 @@ class StreamingPredictor:
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
         self.residuals = OnlineResiduals(c, self.n_h, self.counters, self._grid_pitch)
-        self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
         self.adaptive: AdaptiveCorrection | None = None
-        self._set_adaptive(self._plan)
+        with shared_phasors():  # K_theta, K_z and the adaptive kernels on one grid
+            self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
+            self._set_adaptive(self._plan)
         self.warm = WarmStart(c, self.n_taps, self.schedule.delay)
         self.work = BackgroundWork(self.schedule, self.forecaster, self.buffer, self.gate.spike,
                                    self.warm, stats_samples,

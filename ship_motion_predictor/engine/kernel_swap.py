@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from ..physics.kernel import shared_phasors
 from .config import StreamingConfig
 from .plan import Derived, Plan, RecordStatistics, build_plan, derive
 from .ship_conditions import Conditions
@@ -67,8 +68,10 @@ def run_kernel_job(job: KernelJob) -> KernelSwap:
             plan, mats = job.built.plan, job.built.adaptive
         else:
             kernel, heave = job.kernels_for(job.conditions)
-            plan = build_plan(kernel, job.config, job.n_fine, heave)
-            mats = job.adaptive_matrices(kernel) if job.adaptive_matrices is not None else None
+            with shared_phasors():  # K_theta, K_z and the adaptive kernels on one grid
+                plan = build_plan(kernel, job.config, job.n_fine, heave)
+                mats = (job.adaptive_matrices(kernel) if job.adaptive_matrices is not None
+                        else None)
         derived = (derive(plan, job.model, job.stats, job.config)
                    if job.stats is not None else None)
     except (ValueError, ArithmeticError) as exc:

@@ -17,6 +17,8 @@ Units: K_theta in rad, K_z in m, per metre of wave elevation per second; t in s;
 
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +33,42 @@ from .transfer_function import TransferFunction
 
 #: Kaplan's effective kernel length for a Forrestal-class carrier (s).
 DEFAULT_EFFECTIVE_LENGTH_S = 36.0
+
+_shared = threading.local()
+
+
+@contextmanager
+def shared_phasors():
+    """Within it (per thread), the rows e^{i w_e t} of :func:`phasors` are computed once per
+    time t for kernels on one w_e grid (pitch and heave of one condition: the shorter grid
+    is a prefix of the longer), and reused."""
+    prev = getattr(_shared, "table", None)
+    _shared.table = {"omega": np.zeros(0), "rows": {}}
+    try:
+        yield
+    finally:
+        _shared.table = prev
+
+
+def phasors(omega_e: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(t.size, omega_e.size) e^{i w_e t}: ``np.exp(1j * omega_e[None, :] * t[:, None])``,
+    element by element the same numbers, its rows kept within :func:`shared_phasors`."""
+    table = getattr(_shared, "table", None)
+    t = np.asarray(t, float).reshape(-1)
+    if table is None:
+        return np.exp(1j * omega_e[None, :] * t[:, None])
+    base, rows = table["omega"], table["rows"]
+    n = omega_e.size
+    if n > base.size or not np.array_equal(base[:n], omega_e):
+        table["omega"], table["rows"] = base, rows = omega_e.copy(), {}
+    missing = [v for v in dict.fromkeys(t.tolist()) if v not in rows]
+    for start in range(0, len(missing), 128):  # bound the temporaries
+        tm = missing[start:start + 128]
+        rows.update(zip(tm, np.exp(1j * base[None, :] * np.array(tm)[:, None])))
+    out = np.empty((t.size, n), complex)
+    for i, v in enumerate(t.tolist()):
+        out[i] = rows[v][:n]
+    return out
 
 
 #: the motions a kernel can be built for (the transfer function's responses)
@@ -65,8 +103,8 @@ class MotionKernel:
         out = np.empty(flat.size)
         coef = self.weights * self.transfer / np.pi
         for start in range(0, flat.size, 512):  # bound the (times x frequencies) work array
-            tt = flat[start:start + 512, None]
-            out[start:start + 512] = np.real(np.exp(1j * self.omega_e[None, :] * tt) @ coef)
+            e = phasors(self.omega_e, flat[start:start + 512])
+            out[start:start + 512] = np.real(e @ coef)
         return out.reshape(t.shape)
 
     def energy_fractions(self, horizon_s: float, t_min: float = -60.0, t_max: float = 120.0,
