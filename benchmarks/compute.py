@@ -32,6 +32,7 @@ figures vary from run to run by tens of per cent.
 from __future__ import annotations
 
 import os
+import resource
 
 # One BLAS thread, as the node and the CLI run (the engine's products are small; worker threads
 # only add wake-ups).  Must precede numpy.
@@ -118,15 +119,20 @@ BAG_METHODS = ("hybrid", "adaptive")
 BAG_HORIZONS = "0,3,6,9"
 
 
-def evaluate_command(bags: list[str], method: str, jobs: int | None = None) -> float:
-    """Wall time (s) of ``ship-motion-predictor evaluate BAGS`` as a process."""
+def evaluate_command(bags: list[str], method: str, jobs: int | None = None):
+    """(wall, CPU) time (s) of ``ship-motion-predictor evaluate BAGS`` as a process (CPU:
+    user + system of it and its workers; on a shared machine the wall time also holds the
+    waits for a core)."""
     cmd = [sys.executable, "-m", "ship_motion_predictor.app.cli", "evaluate", *bags,
            "--horizons", BAG_HORIZONS, "--method", method]
     cmd += ["--jobs", str(jobs)] if jobs is not None else []
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def bag_evaluation(args, page, res) -> None:
@@ -140,22 +146,24 @@ def bag_evaluation(args, page, res) -> None:
             trial, _ = common.simulate_condition(common.CONDITIONS[0], dur, seed)
             bags.append(write_trial(os.path.join(tmp, f"trial_{seed}.mcap"), trial))
         bags = [str(b) for b in bags]
-        for method in BAG_METHODS:
-            wall = evaluate_command(bags[:1], method)
-            out[method] = {"seconds": wall, "realtime_factor": dur / wall}
-            rows.append([f"{method}, 1 bag", f"{wall:.2f}", f"{dur / wall:.0f}x"])
-        for jobs in (1, 2):
-            wall = evaluate_command(bags, "hybrid", jobs)
-            out[f"hybrid_2_bags_jobs_{jobs}"] = {"seconds": wall,
-                                                 "realtime_factor": 2 * dur / wall}
-            rows.append([f"hybrid, 2 bags, --jobs {jobs}", f"{wall:.2f}",
-                         f"{2 * dur / wall:.0f}x"])
+        runs = [(f"{m}, 1 bag", m, bags[:1], None, m) for m in BAG_METHODS]
+        runs += [(f"hybrid, 2 bags, --jobs {j}", "hybrid", bags, j, f"hybrid_2_bags_jobs_{j}")
+                 for j in (1, 2)]
+        for name, method, paths, jobs, key in runs:
+            wall, cpu = evaluate_command(paths, method, jobs)
+            span = dur * len(paths)
+            out[key] = {"seconds": wall, "cpu_seconds": cpu, "realtime_factor": span / wall,
+                        "realtime_factor_cpu": span / cpu}
+            rows.append([name, f"{wall:.2f}", f"{span / wall:.0f}x", f"{cpu:.2f}",
+                         f"{span / cpu:.0f}x"])
     page.heading("The evaluate command on a bag")
     page.text(f"``ship-motion-predictor evaluate BAG --horizons {BAG_HORIZONS} --method M`` "
               f"as a process (start-up included) on a {dur / 60:g}-min trial bag of the "
-              f"default condition; the real-time factor is the trial span over the wall "
-              f"time (two bags: both spans).")
-    page.table(["command", "seconds", "real-time factor"], rows)
+              f"default condition; the real-time factor is the trial span (two bags: both "
+              f"spans) over the wall time, and over the CPU time (user + system, the "
+              f"workers' included), which the other work on the machine inflates less.")
+    page.table(["command", "wall (s)", "real-time factor", "CPU (s)", "per CPU second"],
+               rows)
 
 
 def main(argv=None) -> int:
