@@ -17,8 +17,13 @@
   job included); also the wall time of the jobs themselves and the waits for unfinished ones.
 * Offline evaluation: ``evaluation.evaluate`` of a 20-minute trial (streaming path, online
   pitch on, 13 horizons), as a multiple of real time.
+* The ``evaluate`` command on a bag: ``ship-motion-predictor evaluate BAG --horizons 0,3,6,9
+  --method M`` of a 1-h trial bag (``--quick``: 10 min) as a process (start-up, reading the
+  bag, the engine with the kernel following the ship, scoring), trial span over wall time,
+  for hybrid and adaptive; and two such bags with ``--jobs 1`` and ``--jobs 2`` (hybrid).
 
-Targets: < 200 us median per step; >= 200x real time.  The machine is shared (2 cores), so
+Targets: < 200 us median per step; >= 200x real time (``evaluate`` of a bag: >= 1000x
+hybrid, >= 500x adaptive; --jobs 2 ~2x --jobs 1).  The machine is shared (2 cores), so
 figures vary from run to run by tens of per cent.
 
     python benchmarks/compute.py [--quick] [--docs] [--json]
@@ -27,13 +32,16 @@ figures vary from run to run by tens of per cent.
 from __future__ import annotations
 
 import os
+import resource
 
 # One BLAS thread, as the node and the CLI run (the engine's products are small; worker threads
 # only add wake-ups).  Must precede numpy.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 
@@ -44,6 +52,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import evaluate  # noqa: E402
+from ship_motion_predictor.bags.trial_bags import write_trial  # noqa: E402
 from ship_motion_predictor.engine.background import ThreadedRunner  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
@@ -106,6 +115,55 @@ multiple of real time, on a linear-simulation trial of the carrier (SS6, 20 kn, 
 These are wall times: they depend on the machine and on the load shown above."""
 
 METHODS = ("adaptive", "kernel", "hybrid")
+BAG_METHODS = ("hybrid", "adaptive")
+BAG_HORIZONS = "0,3,6,9"
+
+
+def evaluate_command(bags: list[str], method: str, jobs: int | None = None):
+    """(wall, CPU) time (s) of ``ship-motion-predictor evaluate BAGS`` as a process (CPU:
+    user + system of it and its workers; on a shared machine the wall time also holds the
+    waits for a core)."""
+    cmd = [sys.executable, "-m", "ship_motion_predictor.app.cli", "evaluate", *bags,
+           "--horizons", BAG_HORIZONS, "--method", method]
+    cmd += ["--jobs", str(jobs)] if jobs is not None else []
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def bag_evaluation(args, page, res) -> None:
+    """The ``evaluate`` command on trial bags (module docstring)."""
+    dur = 600.0 if args.quick else 3600.0
+    res["evaluate_bag"] = out = {"duration_s": dur}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        bags = []
+        for seed in (args.seed, args.seed + 1):
+            trial, _ = common.simulate_condition(common.CONDITIONS[0], dur, seed)
+            bags.append(write_trial(os.path.join(tmp, f"trial_{seed}.mcap"), trial))
+        bags = [str(b) for b in bags]
+        runs = [(f"{m}, 1 bag", m, bags[:1], None, m) for m in BAG_METHODS]
+        runs += [(f"hybrid, 2 bags, --jobs {j}", "hybrid", bags, j, f"hybrid_2_bags_jobs_{j}")
+                 for j in (1, 2)]
+        for name, method, paths, jobs, key in runs:
+            wall, cpu = evaluate_command(paths, method, jobs)
+            span = dur * len(paths)
+            out[key] = {"seconds": wall, "cpu_seconds": cpu, "realtime_factor": span / wall,
+                        "realtime_factor_cpu": span / cpu}
+            rows.append([name, f"{wall:.2f}", f"{span / wall:.0f}x", f"{cpu:.2f}",
+                         f"{span / cpu:.0f}x"])
+    page.heading("The evaluate command on a bag")
+    page.text(f"``ship-motion-predictor evaluate BAG --horizons {BAG_HORIZONS} --method M`` "
+              f"as a process (start-up included) on a {dur / 60:g}-min trial bag of the "
+              f"default condition; the real-time factor is the trial span (two bags: both "
+              f"spans) over the wall time, and over the CPU time (user + system, the "
+              f"workers' included), which the other work on the machine inflates less.")
+    page.table(["command", "wall (s)", "real-time factor", "CPU (s)", "per CPU second"],
+               rows)
 
 
 def main(argv=None) -> int:
@@ -163,6 +221,7 @@ def main(argv=None) -> int:
     page.text(f"A {dur / 60:g}-min trial (``evaluation.evaluate``, streaming engine, online "
               f"pitch, 13 horizons).")
     page.table(["method", "seconds", "real-time factor"], rows)
+    bag_evaluation(args, page, res)
     common.emit_json(args, res)
     page.finish()
     return 0

@@ -12,6 +12,25 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+
+def _numpy_avx512() -> bool:
+    """numpy >= 2.4 on a CPU with AVX-512 (it dispatches its X86_V4 kernels there)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        major, minor = (int(x) for x in version("numpy").split(".")[:2])
+        with open("/proc/cpuinfo") as f:
+            return (major, minor) >= (2, 4) and " avx512f" in f.read()
+    except (PackageNotFoundError, OSError, ValueError):
+        return False
+
+
+# The committed references (simulated trials, bags, node-vs-offline records) were computed with
+# numpy's AVX2 kernels; its AVX-512 sin, cos and exp round some results differently in the last
+# bit, so the bit-identity tests (and the nodes they start) run on the AVX2 kernels everywhere.
+if _numpy_avx512():
+    os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4")
+
 import signal
 import subprocess
 import sys

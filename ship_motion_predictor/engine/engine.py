@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..physics.kernel import shared_phasors
 from . import kernel_swap as ks
 from .adaptive import AdaptiveCorrection
 from .background import BackgroundSchedule
@@ -61,11 +62,9 @@ class StreamingPredictor:
         stats_samples = max(int(round(c.wave.fit_window_s / self.dt)), self.n_taps)
         self.capacity = max(self.n_taps, self.forecaster.history_needed, stats_samples)
         self.counters = {name: 0 for name in COUNTER_NAMES + FOLLOW_COUNTERS}
-        self.follower = follower
+        self.follower, self.kernels_for, self.kernel_runner = follower, kernels_for, kernel_runner
         if follower is not None:
             follower.use_counters(self.counters)
-        self.kernels_for = kernels_for
-        self.kernel_runner = kernel_runner
         self.buffer = GridBuffer(self.capacity)
         self.gate = InputGate(c, self.capacity, self.counters, self._restart)
         self.wave_stamps = CountedStamps(c, self.counters, "stamp_outliers", "stamps_repaired")
@@ -75,9 +74,10 @@ class StreamingPredictor:
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
         self.residuals = MotionResiduals(c, self.n_h, self.counters, self._grid_pitch)
-        self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
         self.adaptive: AdaptiveCorrection | None = None
-        self._set_adaptive(self._plan)
+        with shared_phasors():  # K_theta, K_z and the adaptive kernels on one grid
+            self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
+            self._set_adaptive(self._plan)
         self.warm = WarmStart(c, self.n_taps, self.schedule.delay)
         self.work = BackgroundWork(self.schedule, self.forecaster, self.buffer, self.gate.spike,
                                    self.warm, stats_samples,
