@@ -77,17 +77,29 @@ def trial():
     return tr, t, scans, radar.sweep_s
 
 
-def run(trial, method="radar", scans=None, runner=None, max_horizon_s=30.0):
+def run(trial, method="radar", scans=None, runner=None, max_horizon_s=30.0, arrival_s=None,
+        each=None, **config):
+    """The engine on ``trial`` (its scans, or ``scans`` arriving at ``arrival_s``, default
+    at the end of each sweep); ``each(engine, prediction)`` after every prediction;
+    ``config``: more StreamingConfig fields."""
     tr, t, all_scans, sweep = trial
     scans = all_scans if scans is None else scans
     setup = EngineSetup(transfer_function=tr.sea.tf, speed_m_s=tr.config.speed_m_s,
                         probe_x_m=tr.sea.probe_x_m,
-                        config=StreamingConfig(method=method, max_horizon_s=max_horizon_s))
+                        config=StreamingConfig(method=method, max_horizon_s=max_horizon_s,
+                                               **config))
     eng = make_engine(setup, runner)
+    arrival_s = [s.stamp_ns * 1e-9 + sweep for s in scans] if arrival_s is None else arrival_s
     hist = RawHistory(t, tr["eta_probe"], t, tr["imu_pitch"], radar_scans=scans,
-                      radar_arrival_s=[s.stamp_ns * 1e-9 + sweep for s in scans])
+                      radar_arrival_s=arrival_s)
     preds = []
-    replay(eng, hist, preds.append)
+
+    def keep(p):
+        preds.append(p)
+        if each is not None:
+            each(eng, p)
+
+    replay(eng, hist, keep)
     return eng, preds
 
 
@@ -156,6 +168,6 @@ def test_bad_scans_are_counted_not_fatal(trial):
              for s in scans[:40]]
     far = replace(scans[41], stamp_ns=scans[41].stamp_ns - int(5e12))  # 5000 s before
     eng, preds = run(trial, scans=empty + [far] + scans[42:80], max_horizon_s=12.0)
-    assert eng.counters["radar_scans_empty"] == 40
-    assert eng.counters["radar_scans_late"] >= 1
+    assert eng.counters["radar_scans_shadowed"] == 40 and eng.counters["radar_scans_empty"] == 0
+    assert eng.counters["radar_scans_far"] == 1
     assert preds[-1].valid and not math.isnan(preds[-1].pitch_rad)

@@ -13,7 +13,7 @@ The published trajectory per coarse horizon h (every 1 s, linear in between) is 
 minimum-variance blend  w_h radar + (1 - w_h) probe,  w_h from the EW error (co)variances of
 both against the measured pitch (:class:`Blend`), so it is never much worse than the probe
 path; its std is the blend's measured error std.  Without a fresh field (radar stopped,
-all shadowed, stale) the probe path alone is published: no gap.
+all shadowed, stale: :class:`ScanClock`) the probe path alone is published: no gap.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from .radar_field import (
 from .radar_forecast import RadarTrajectory, Track, forecast
 
 RADAR_COUNTERS = ("radar_scans", "radar_scans_used", "radar_scans_late", "radar_scans_empty",
+                  "radar_scans_shadowed", "radar_scans_far", "radar_scans_missing",
                   "radar_jobs", "radar_predictions", "radar_stale")
 
 
@@ -57,6 +58,13 @@ class RadarSettings:
     #: up to this horizon the probe path is published as it is (measured: the blend's weight
     #: is noise there, in short-crested seas it cost 0.01-0.03 at 0-3 s)
     probe_only_s: float = 3.0
+    #: a scan stamped more than this ahead of the grid instant, or taken more than this after
+    #: its due instant (stamp + last cell + ``scan_lag_s``), is dropped (``radar_scans_far``)
+    max_scan_offset_s: float = 10.0
+    #: the radar is missing (the probe path alone) when no usable scan is due for this many
+    #: scan periods (the median spacing of the stamps) after the newest usable one's due
+    #: instant: a scan late by up to half a period is waited for
+    missing_after_periods: float = 1.5
 
 
 class PoseRing:
@@ -120,6 +128,19 @@ class RadarResult:
     empty: int
 
 
+def usable_cells(scan: RadarScan) -> np.ndarray:
+    """The cells with finite x, y, t and elevation and a quality > 0 (0: shadowed)."""
+    q = np.asarray(scan.quality, float)
+    return np.isfinite(np.asarray(scan.z, float)) & (q > 0) & np.isfinite(
+        np.asarray(scan.x, float)) & np.isfinite(np.asarray(scan.y, float)) & np.isfinite(
+        np.asarray(scan.t, float))
+
+
+def scan_end_s(scan: RadarScan, stamp_s: float) -> float:
+    """The instant of the scan's last cell (s)."""
+    return stamp_s + float(np.nanmax(scan.t)) if len(scan) else stamp_s
+
+
 def scan_rows(scan: RadarScan, stamp_s: float, pose, mean_from_rad: float,
               corridor_m: float) -> ScanRows:
     """The finite cells of ``scan`` within the corridor upwave of the ship, in earth
@@ -128,8 +149,7 @@ def scan_rows(scan: RadarScan, stamp_s: float, pose, mean_from_rad: float,
     e0, n0, yaw = pose
     br = mean_from_rad - yaw
     cross = np.abs(x * math.sin(br) - y * math.cos(br))
-    ok = np.isfinite(z) & np.isfinite(x) & np.isfinite(y) & np.isfinite(t) & (
-        cross <= corridor_m)
+    ok = usable_cells(scan) & (cross <= corridor_m)
     x, y, z, t = x[ok], y[ok], z[ok], t[ok]
     c, s = math.cos(yaw), math.sin(yaw)
     return ScanRows(stamp_s + t, e0 + x * c - y * s, n0 + x * s + y * c, z)
@@ -255,12 +275,64 @@ class ScanQueue:
             self.q.popleft()
             self.counters["radar_scans_late"] += 1
 
-    def ready(self, t_s: float, lag_s: float) -> list:
+    def ready(self, t_s: float, lag_s: float, max_offset_s: float = math.inf) -> list:
+        """The scans due at ``t_s`` (their last cell + ``lag_s`` before it); one stamped
+        more than ``max_offset_s`` ahead of ``t_s`` or due that long before it is dropped
+        (counted ``radar_scans_far``)."""
         out = []
         while self.q:
             scan, stamp = self.q[0]
-            t_end = float(np.nanmax(scan.t)) if len(scan) else 0.0
-            if stamp + t_end + lag_s > t_s + 1e-9:
+            due = scan_end_s(scan, stamp) + lag_s
+            if stamp > t_s + max_offset_s or due < t_s - max_offset_s:
+                self.q.popleft()
+                self.counters["radar_scans_far"] += 1
+                continue
+            if due > t_s + 1e-9:
                 break
             out.append(self.q.popleft())
         return out
+
+
+class ScanClock:
+    """When scans came and when the next is due, from their stamps alone (s): the period is
+    the median spacing of the last ``n`` stamps taken; the radar is missing when no usable
+    scan has been due for ``periods`` periods, and every scan not due by then is counted
+    (``radar_scans_missing``)."""
+
+    def __init__(self, periods: float, lag_s: float, counters: dict, n: int = 9):
+        self.periods, self.lag_s, self.counters = periods, lag_s, counters
+        self.stamps: deque = deque(maxlen=n)
+        self.last_due = math.nan  #: the newest scan's due instant (any scan)
+        self.usable_due = math.nan  #: the newest scan's with usable cells
+        self.missed = 0  #: scans counted missing since the newest
+
+    @property
+    def period_s(self) -> float | None:
+        d = np.diff(np.asarray(self.stamps, float))
+        d = d[d > 0]
+        return float(np.median(d)) if d.size else None
+
+    def took(self, scan: RadarScan, stamp_s: float, usable: bool) -> None:
+        due = scan_end_s(scan, stamp_s) + self.lag_s
+        self.stamps.append(stamp_s)
+        self.last_due = due if not due < self.last_due else self.last_due
+        if usable and not due < self.usable_due:
+            self.usable_due = due
+        self.missed = 0
+
+    def tick(self, t_s: float) -> None:
+        """Count the scans overdue at ``t_s``: the j-th after the newest once it is late by
+        ``periods`` - 1 periods."""
+        p = self.period_s
+        if p is None or not math.isfinite(self.last_due):
+            return
+        n = math.floor((t_s - self.last_due) / p - (self.periods - 1.0) + 1e-9)
+        if n > self.missed:
+            self.counters["radar_scans_missing"] += n - self.missed
+            self.missed = n
+
+    def missing(self, t_s: float) -> bool:
+        """No usable scan due for ``periods`` periods (False until the period is known)."""
+        p = self.period_s
+        return p is not None and math.isfinite(self.usable_due) and \
+            t_s - self.usable_due > self.periods * p + 1e-9

@@ -23,8 +23,11 @@ from .radar_lookahead import (
     RadarJob,
     RadarResult,
     RadarSettings,
+    ScanClock,
     ScanQueue,
     run_radar_job,
+    scan_end_s,
+    usable_cells,
 )
 
 
@@ -53,6 +56,8 @@ class RadarMethod:
         self.schedule = schedule
         self.heading_rad = heading_rad
         self.queue = ScanQueue(s.max_queue, counters)
+        self.clock = ScanClock(s.missing_after_periods, s.scan_lag_s, counters)
+        self._waiting: list = []  #: scans due while a job is in flight
         span = s.reconstruction.memory_s * 4 + 60.0
         self.poses = PoseRing(int(round(span / dt)))
         self.t0: float | None = None
@@ -139,12 +144,28 @@ class RadarMethod:
         dt = self.dt
         e, n = self.poses.step(k, dt, speed, yaw)
         self._score(k)
-        ready = self.queue.ready(tk, self.settings.scan_lag_s)
-        if ready and not self.pending:
-            self._submit(k, tk, ready, speed, yaw, e, n, waves_from, history)
-        elif ready:  # a job in flight: they wait for the next one
-            self.queue.q.extendleft(reversed(ready))
+        self._take(tk)
+        if self._waiting and not self.pending:  # else a job in flight: they wait for the next
+            self._submit(k, tk, self._waiting, speed, yaw, e, n, waves_from, history)
+            self._waiting = []
         return self._blend(k, tk, pred) if pred is not None else None
+
+    def _take(self, tk: float) -> None:
+        """The scans due at tk (far-stamped ones dropped): the clock told, the shadowed ones
+        (no usable cell) counted and left out."""
+        s = self.settings
+        self.clock.tick(tk)
+        for scan, stamp in self.queue.ready(tk, s.scan_lag_s, s.max_scan_offset_s):
+            usable = bool(np.any(usable_cells(scan)))
+            self.clock.took(scan, stamp, usable)
+            if usable:
+                self._waiting.append((scan, stamp))
+            else:
+                self.counters["radar_scans_shadowed"] += 1
+                self.last_coverage = 0.0
+        while len(self._waiting) > s.max_queue:
+            self._waiting.pop(0)
+            self.counters["radar_scans_late"] += 1
 
     def install(self, res: RadarResult) -> None:
         """A job's result, due at this grid step (from the schedule)."""
@@ -170,9 +191,8 @@ class RadarMethod:
             p[0] += speed * off * math.cos(p[2])
             p[1] += speed * off * math.sin(p[2])
             scans.append((scan, stamp - t0, tuple(p)))
-            self.last_scan_s = stamp + float(np.nanmax(scan.t)) if len(scan) else stamp
-            z = np.asarray(scan.z)
-            self.last_coverage = float(np.mean(np.isfinite(z))) if z.size else 0.0
+            self.last_scan_s = scan_end_s(scan, stamp)
+            self.last_coverage = float(np.mean(usable_cells(scan)))
         stride = self.settings.reconstruction.probe_stride
         first = self.last_probe_k + stride if self.last_probe_k is not None else k - 200
         ks = np.arange(max(first, k - 600), k + 1, stride)
@@ -229,7 +249,7 @@ class RadarMethod:
         self._pitch = keep
 
     def _blend(self, k: int, tk: float, pred: Prediction) -> Prediction:
-        win = self._radar_window(tk)
+        win = None if self.clock.missing(tk) else self._radar_window(tk)
         probe_c = pred.trajectory_rad[self.coarse]
         if win is None or not np.isfinite(win[0][0]):
             self._keep(k, probe_c, None)
