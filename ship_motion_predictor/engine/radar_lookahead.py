@@ -61,10 +61,15 @@ class RadarSettings:
     #: a scan stamped more than this ahead of the grid instant, or taken more than this after
     #: its due instant (stamp + last cell + ``scan_lag_s``), is dropped (``radar_scans_far``)
     max_scan_offset_s: float = 10.0
-    #: the radar is missing (the probe path alone) when no usable scan is due for this many
+    #: the radar is down (the probe path alone) when no usable scan is due for this many
     #: scan periods (the median spacing of the stamps) after the newest usable one's due
     #: instant: a scan late by up to half a period is waited for
     missing_after_periods: float = 1.5
+    #: after an outage the look-ahead resumes once the radar's forgotten normal equations
+    #: hold this share of their steady weight again (:meth:`ScanClock.warmup_s`)
+    resume_share: float = 0.6
+    #: probe samples a job takes at most this far back (they enter unforgotten)
+    probe_backfill_s: float = 20.0
 
 
 class PoseRing:
@@ -295,16 +300,27 @@ class ScanQueue:
 
 class ScanClock:
     """When scans came and when the next is due, from their stamps alone (s): the period is
-    the median spacing of the last ``n`` stamps taken; the radar is missing when no usable
-    scan has been due for ``periods`` periods, and every scan not due by then is counted
-    (``radar_scans_missing``)."""
+    the median spacing of the last ``n`` stamps taken; the radar is down when no usable scan
+    has been due for ``periods`` periods, or while the field rebuilds after an outage; every
+    scan not due by then is counted (``radar_scans_missing``)."""
 
-    def __init__(self, periods: float, lag_s: float, counters: dict, n: int = 9):
-        self.periods, self.lag_s, self.counters = periods, lag_s, counters
+    def __init__(self, settings: RadarSettings, counters: dict, n: int = 9):
+        self.periods, self.lag_s = settings.missing_after_periods, settings.scan_lag_s
+        self.memory_s, self.share = settings.reconstruction.memory_s, settings.resume_share
+        self.counters = counters
         self.stamps: deque = deque(maxlen=n)
         self.last_due = math.nan  #: the newest scan's due instant (any scan)
         self.usable_due = math.nan  #: the newest scan's with usable cells
+        self.resume_s = -math.inf  #: down before this instant (the field rebuilding)
         self.missed = 0  #: scans counted missing since the newest
+
+    def warmup_s(self, gap_s: float) -> float:
+        """Scans needed after ``gap_s`` without any until the normal equations (memory tau)
+        hold ``share`` of their steady weight: tau ln((1 - e^{-gap/tau}) / (1 - share)),
+        0 for a short gap."""
+        lost = 1.0 - math.exp(-max(gap_s, 0.0) / self.memory_s)
+        return max(0.0, self.memory_s * math.log(lost / (1.0 - self.share))) if lost > 0 \
+            else 0.0
 
     @property
     def period_s(self) -> float | None:
@@ -317,6 +333,10 @@ class ScanClock:
         self.stamps.append(stamp_s)
         self.last_due = due if not due < self.last_due else self.last_due
         if usable and not due < self.usable_due:
+            p = self.period_s
+            if math.isfinite(self.usable_due) and p is not None:  # the gap beyond a period
+                self.resume_s = max(self.resume_s,
+                                    due + self.warmup_s(due - self.usable_due - p))
             self.usable_due = due
         self.missed = 0
 
@@ -331,8 +351,10 @@ class ScanClock:
             self.counters["radar_scans_missing"] += n - self.missed
             self.missed = n
 
-    def missing(self, t_s: float) -> bool:
-        """No usable scan due for ``periods`` periods (False until the period is known)."""
+    def down(self, t_s: float) -> bool:
+        """No usable scan due for ``periods`` periods (False until the period is known), or
+        the field still rebuilding after an outage."""
         p = self.period_s
-        return p is not None and math.isfinite(self.usable_due) and \
-            t_s - self.usable_due > self.periods * p + 1e-9
+        return t_s < self.resume_s - 1e-9 or (
+            p is not None and math.isfinite(self.usable_due) and
+            t_s - self.usable_due > self.periods * p + 1e-9)

@@ -56,7 +56,7 @@ class RadarMethod:
         self.schedule = schedule
         self.heading_rad = heading_rad
         self.queue = ScanQueue(s.max_queue, counters)
-        self.clock = ScanClock(s.missing_after_periods, s.scan_lag_s, counters)
+        self.clock = ScanClock(s, counters)
         self._waiting: list = []  #: scans due while a job is in flight
         span = s.reconstruction.memory_s * 4 + 60.0
         self.poses = PoseRing(int(round(span / dt)))
@@ -151,11 +151,14 @@ class RadarMethod:
         return self._blend(k, tk, pred) if pred is not None else None
 
     def _take(self, tk: float) -> None:
-        """The scans due at tk (far-stamped ones dropped): the clock told, the shadowed ones
-        (no usable cell) counted and left out."""
+        """The scans due at tk (far-stamped ones dropped, those before the pose history
+        too): the clock told, the shadowed ones (no usable cell) counted and left out."""
         s = self.settings
         self.clock.tick(tk)
         for scan, stamp in self.queue.ready(tk, s.scan_lag_s, s.max_scan_offset_s):
+            if self.poses.at([int(round(stamp / self.dt))]) is None:
+                self.counters["radar_scans_late"] += 1
+                continue
             usable = bool(np.any(usable_cells(scan)))
             self.clock.took(scan, stamp, usable)
             if usable:
@@ -194,8 +197,9 @@ class RadarMethod:
             self.last_scan_s = scan_end_s(scan, stamp)
             self.last_coverage = float(np.mean(usable_cells(scan)))
         stride = self.settings.reconstruction.probe_stride
-        first = self.last_probe_k + stride if self.last_probe_k is not None else k - 200
-        ks = np.arange(max(first, k - 600), k + 1, stride)
+        back = int(round(self.settings.probe_backfill_s / dt))
+        first = self.last_probe_k + stride if self.last_probe_k is not None else k - back
+        ks = np.arange(max(first, k - back), k + 1, stride)
         poses = self.poses.at(ks)
         vals = history(int(k - ks[0] + 1)) if ks.size else np.zeros(0)
         if poses is None or ks.size == 0 or vals.size < k - ks[0] + 1:
@@ -249,7 +253,7 @@ class RadarMethod:
         self._pitch = keep
 
     def _blend(self, k: int, tk: float, pred: Prediction) -> Prediction:
-        win = None if self.clock.missing(tk) else self._radar_window(tk)
+        win = None if self.clock.down(tk) else self._radar_window(tk)
         probe_c = pred.trajectory_rad[self.coarse]
         if win is None or not np.isfinite(win[0][0]):
             self._keep(k, probe_c, None)
