@@ -2,6 +2,7 @@
 """Look-ahead: method ``radar`` (wave radar + probe) beside the probe-only ``adaptive``.
 
     python benchmarks/lookahead.py [--quick] [--docs] [--json] [--cases a,b] [--seeds 1,2,3]
+    python benchmarks/lookahead.py --dropout [--quick] [--docs] [--seeds 1,2,3]
 
 Seeded simulated trials: the built-in carrier, SS6, 20 kn, head seas unless stated, 5 cm probe
 noise, the radar at its defaults (``sim.wave_radar.RadarConfig``), 20 min (8 with
@@ -59,6 +60,20 @@ CASES = {
     "gain 1.2": ({}, {"gain": 1.2}, None),
 }
 WINDOW_CASES = ("long-crested", "s=10")
+#: ``--dropout``: the radar off (no scan stamped in between, trial s), and the scored spans
+DROPOUT_S = (600.0, 720.0)
+DROPOUT_SPANS = {"before": (300.0, 600.0), "radar off": DROPOUT_S,
+                 "first minute back": (720.0, 780.0), "after": (780.0, math.inf)}
+DROPOUT_HORIZONS_S = (12, 20, 30)
+DROPOUT_ABOUT = (
+    "The long-crested case of the look-ahead benchmark (one 20-min trial per seed, 14 min "
+    "with ``--quick``) with the radar off from 10 to 12 min: no scan stamped in between, the "
+    "probe and the IMU as always. Per span of prediction instants: the relative rms pitch "
+    "error of method ``radar`` and of the probe path alone (``adaptive``, the same trial) at "
+    "12, 20 and 30 s, the share inside 1 stated sigma, the mean published trust horizon and "
+    "the share of instants with the look-ahead active (trust > 0); and the time from the "
+    "stamp of the first missing scan to a trust horizon of 0, and from the first scan back to "
+    "the look-ahead active again.")
 #: name -> the window settings compared (k = 2 is today's rule)
 RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=0.9),
          "P>=0.7": WindowSettings(probability_required=0.7)}
@@ -180,6 +195,73 @@ def window_tables(page, wins: dict) -> None:
                 "stated -> observed (calls)"], rows)
 
 
+def dropout_run(method: str, seed: int, duration_s: float) -> dict:
+    """One long-crested trial with the radar off over ``DROPOUT_S``: per span the scores and
+    the trust horizon, and the fall-back and resumption delays (s)."""
+    cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05)
+    trial = simulate(cfg)
+    t = cfg.start_stamp_ns * 1e-9 + trial.t_s
+    scans, arrival = [], []
+    if method == "radar":
+        radar = WaveRadar(trial.sea)
+        scans = [s.scan for s in radar.scans(duration_s)
+                 if not DROPOUT_S[0] <= s.stamp_s < DROPOUT_S[1]]
+        arrival = [s.stamp_ns * 1e-9 + radar.sweep_s for s in scans]
+    setup = EngineSetup(transfer_function=trial.sea.tf, speed_m_s=cfg.speed_m_s,
+                        heading_rad=cfg.heading_rad, probe_x_m=trial.sea.probe_x_m,
+                        config=StreamingConfig(method=method, max_horizon_s=60.0))
+    engine = make_engine(setup)
+    rows = []
+    replay(engine, RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
+                              radar_arrival_s=arrival),
+           lambda p: rows.append((p.stamp_s, p.trajectory_rad, p.trajectory_std_rad, p.valid,
+                                  p.trust_horizon_s or 0.0)))
+    stamps, traj, stds, valid, trust = (np.array([r[i] for r in rows]) for i in range(5))
+    ts = stamps - t[0]
+    out = {"spans": {}}
+    for name, (a, b) in DROPOUT_SPANS.items():
+        sel = (ts >= a) & (ts < b)
+        res = score(stamps[sel], traj[sel], valid[sel], DROPOUT_HORIZONS_S, t, trial["pitch"],
+                    engine.config, t[0], stds[sel])
+        out["spans"][name] = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
+                              "trust": float(np.mean(trust[sel & valid])),
+                              "active": float(np.mean(trust[sel & valid] > 0))}
+    if method == "radar":
+        off = ts[(ts >= DROPOUT_S[0]) & (trust == 0)]
+        back = ts[(ts >= DROPOUT_S[1]) & (trust > 0)]
+        out["fallback_s"] = float(off[0] - DROPOUT_S[0]) if off.size else math.nan
+        out["resume_s"] = float(back[0] - DROPOUT_S[1]) if back.size else math.nan
+        out["gap_free"] = bool(valid[np.argmax(valid):].all())
+    return out
+
+
+def dropout(page, seeds: list, duration_s: float) -> None:
+    """The ``--dropout`` page: method radar through a 2-min radar outage."""
+    res = {m: [dropout_run(m, s, duration_s) for s in seeds] for m in ("radar", "adaptive")}
+    page.text(f"Trials {duration_s / 60:g} min, seeds {seeds}, the radar off "
+              f"{DROPOUT_S[0] / 60:g}-{DROPOUT_S[1] / 60:g} min; means over the seeds.")
+    page.heading("Through the outage")
+    rows = []
+    for name in DROPOUT_SPANS:
+        r = [x["spans"][name] for x in res["radar"]]
+        p = [x["spans"][name] for x in res["adaptive"]]
+        rel, rel_p = np.mean([x["rel"] for x in r], 0), np.mean([x["rel"] for x in p], 0)
+        c1 = np.mean([x["c1"] for x in r], 0)
+        rows.append([name] + [f"{x:.3f} / {y:.3f}" for x, y in zip(rel, rel_p)]
+                    + ["/".join(f"{x:.2f}" for x in c1),
+                       f"{np.mean([x['trust'] for x in r]):.1f}",
+                       _pct(float(np.mean([x["active"] for x in r])))])
+    page.table(["span"] + [f"{h} s radar / probe" for h in DROPOUT_HORIZONS_S]
+               + ["radar 1-sigma share " + "/".join(f"{h}" for h in DROPOUT_HORIZONS_S) + " s",
+                  "mean trust s", "active %"], rows)
+    page.text("Trust horizon 0 after the first missing scan's stamp: "
+              + ", ".join(f"{x['fallback_s']:.1f}" for x in res["radar"])
+              + " s; the look-ahead active after the first scan back: "
+              + ", ".join(f"{x['resume_s']:.1f}" for x in res["radar"])
+              + " s; a valid prediction at every grid instant: "
+              + ("yes" if all(x["gap_free"] for x in res["radar"]) else "NO") + ".")
+
+
 def main(argv=None) -> int:
     ap = common.parser(__doc__.split("\n\n")[0], "8-min trials, one seed")
     ap.add_argument("--cases", default=",".join(CASES))
@@ -187,7 +269,17 @@ def main(argv=None) -> int:
                     "the next two; --quick: --seed)")
     ap.add_argument("--methods", default="radar,adaptive")
     ap.add_argument("--no-windows", action="store_true", help="skip the landing windows")
+    ap.add_argument("--dropout", action="store_true", help="instead: the radar off from 10 "
+                    "to 12 min (page lookahead_dropout)")
     a = ap.parse_args(argv)
+    if a.dropout:
+        page = common.Report(a, __file__, "Look-ahead through a radar outage", DROPOUT_ABOUT,
+                             argv)
+        page.stem = "lookahead_dropout"
+        dropout(page, [int(s) for s in a.seeds.split(",")] if a.seeds else [a.seed],
+                840.0 if a.quick else 1200.0)
+        page.finish()
+        return 0
     page = common.Report(a, __file__, "Look-ahead from the wave radar", ABOUT, argv)
     duration = 480.0 if a.quick else 1200.0
     seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
