@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from test_radar_lookahead import rel_errors, run
 
+from ship_motion_predictor.app.evaluation import score
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.radar_lookahead import RadarSettings
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
@@ -121,6 +122,36 @@ def test_radar_fault_falls_back_within_a_rotation_and_resumes(trial, probe_path,
     i = np.nonzero(t < BACK_S + LAG_S)[0][-1]  # the newest scan used: before the fault
     assert status[i].age_s > BACK_S - FAULT_S
     assert c["radar_scans_far"] == 0 and c["radar_scans_late"] == 0
+
+
+def window_scores(trial, eng, preds, t_from, t_to, horizons):
+    """(relative rms error, 1-sigma share) per horizon of the predictions made in
+    [t_from, t_to) trial s."""
+    tr, t = trial[0], trial[1]
+    stamps = np.array([p.stamp_s for p in preds])
+    sel = (stamps - t[0] >= t_from) & (stamps - t[0] < t_to)
+    r = score(stamps[sel], np.array([p.trajectory_rad for p in preds])[sel],
+              np.array([p.valid for p in preds])[sel], horizons, t, tr["pitch"], eng.config,
+              t[0], np.array([p.trajectory_std_rad for p in preds])[sel])
+    return np.array(r["relative_rms_error"]), np.array(r["coverage_1sigma"])
+
+
+def test_after_a_long_outage_the_look_ahead_returns_rebuilt():
+    """2 min without scans: the normal equations and the gain evidence have faded; the
+    look-ahead returns within a minute, as accurate and as calibrated as before."""
+    off_s, back_s = 60.0, 180.0
+    trial = make_trial(back_s + 90.0)
+    scans = [s for s in trial[2] if not off_s <= trial_s(trial, s) < back_s]
+    eng, preds, t, trust, status = run_with_status(trial, scans)
+    assert_gap_free(preds, t)
+    back = t[(t >= back_s) & (trust > 0)][0]
+    assert back - back_s <= RESUME_S and np.all(trust[t >= back] > 0)
+    rel, c1 = window_scores(trial, eng, preds, back, back + 20.0, (12.0, 20.0))
+    # measured 0.04 / 0.06, 1-sigma 0.77 / 0.68 (uninterrupted: 0.05 / 0.07); a gain
+    # estimate taken while the field rebuilt went to its bound 2: 0.32 / 0.39, 0.2 / 0.07
+    assert np.all(rel < 0.12) and np.all(c1 > 0.5), (rel, c1)
+    gains = [s.gain for s, ts in zip(status, t) if ts >= back_s and s.gain is not None]
+    assert all(0.8 < g < 1.2 for g in gains)
 
 
 def test_one_lost_scan_costs_at_most_a_rotation(trial):

@@ -123,6 +123,9 @@ class RadarJob:
     dt_s: float
     n_leads: int
     rms_m: float  #: rms of the probe record (prior scale, noise weights), m
+    #: update the gain estimate (not while the field rebuilds after an outage: the radar
+    #: alone does not yet reach the probe, its nowcast there is not the sea's)
+    calibrate: bool = True
 
 
 @dataclass
@@ -195,7 +198,7 @@ def run_radar_job(job: RadarJob) -> RadarResult:
         g0 = gain.value or 1.0
         radar_only = solve(radar.ata / (var_r * g0**2), radar.atz / (var_r * g0**2),
                            st.prior * g0**2, t_now)  # noise var_r g0^2 in radar units
-        if rows_p.shape[0]:
+        if rows_p.shape[0] and job.calibrate:
             gain = gain.update(t_now, rows_p @ radar_only.x, np.asarray(pz, float))
     g = gain.value or 1.0
     ata = radar.ata / var_r + probe.ata / var_p  # the radar in metres: z / g, noise var_r

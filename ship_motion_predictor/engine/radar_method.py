@@ -215,7 +215,8 @@ class RadarMethod:
         s = self.settings
         n_leads = self.n_h + int(round(s.max_age_s / dt)) + 2
         job = RadarJob(self.state, s, waves_from, scans, probe,
-                       Track(tk - t0, e, n, yaw, speed), self.tf, dt, n_leads, rms)
+                       Track(tk - t0, e, n, yaw, speed), self.tf, dt, n_leads, rms,
+                       calibrate=not tk < self.clock.resume_s)
         self.schedule.submit(job, None, run_radar_job)
         self.pending = True
         self.counters["radar_jobs"] += 1
