@@ -65,13 +65,15 @@ DROPOUT_S = (600.0, 720.0)
 DROPOUT_SPANS = {"before": (300.0, 600.0), "radar off": DROPOUT_S,
                  "first minute back": (720.0, 780.0), "after": (780.0, math.inf)}
 DROPOUT_HORIZONS_S = (12, 20, 30)
+BACK_SPAN = "first 30 s of the look-ahead back"
 DROPOUT_ABOUT = (
     "The long-crested case of the look-ahead benchmark (one 20-min trial per seed, 14 min "
     "with ``--quick``) with the radar off from 10 to 12 min: no scan stamped in between, the "
     "probe and the IMU as always. Per span of prediction instants: the relative rms pitch "
     "error of method ``radar`` and of the probe path alone (``adaptive``, the same trial) at "
     "12, 20 and 30 s, the share inside 1 stated sigma, the mean published trust horizon and "
-    "the share of instants with the look-ahead active (trust > 0); and the time from the "
+    "the share of instants with the look-ahead active (trust > 0), also over the first 30 s "
+    "after the look-ahead is back; and the time from the "
     "stamp of the first missing scan to a trust horizon of 0, and from the first scan back to "
     "the look-ahead active again.")
 #: name -> the window settings compared (k = 2 is today's rule)
@@ -195,9 +197,10 @@ def window_tables(page, wins: dict) -> None:
                 "stated -> observed (calls)"], rows)
 
 
-def dropout_run(method: str, seed: int, duration_s: float) -> dict:
+def dropout_run(method: str, seed: int, duration_s: float, resume_s: float | None = None) -> dict:
     """One long-crested trial with the radar off over ``DROPOUT_S``: per span the scores and
-    the trust horizon, and the fall-back and resumption delays (s)."""
+    the trust horizon, and the fall-back and resumption delays (s); the span "first 30 s of
+    the look-ahead back" starts ``resume_s`` after the outage (method radar: its own)."""
     cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05)
     trial = simulate(cfg)
     t = cfg.start_stamp_ns * 1e-9 + trial.t_s
@@ -219,30 +222,33 @@ def dropout_run(method: str, seed: int, duration_s: float) -> dict:
     stamps, traj, stds, valid, trust = (np.array([r[i] for r in rows]) for i in range(5))
     ts = stamps - t[0]
     out = {"spans": {}}
-    for name, (a, b) in DROPOUT_SPANS.items():
+    if method == "radar":
+        off = ts[(ts >= DROPOUT_S[0]) & (trust == 0)]
+        back = ts[(ts >= DROPOUT_S[1]) & (trust > 0)]
+        out["fallback_s"] = float(off[0] - DROPOUT_S[0]) if off.size else math.nan
+        out["resume_s"] = resume_s = float(back[0] - DROPOUT_S[1]) if back.size else math.nan
+        out["gap_free"] = bool(valid[np.argmax(valid):].all())
+    r0 = DROPOUT_S[1] + resume_s
+    for name, (a, b) in {**DROPOUT_SPANS, BACK_SPAN: (r0, r0 + 30.0)}.items():
         sel = (ts >= a) & (ts < b)
         res = score(stamps[sel], traj[sel], valid[sel], DROPOUT_HORIZONS_S, t, trial["pitch"],
                     engine.config, t[0], stds[sel])
         out["spans"][name] = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
                               "trust": float(np.mean(trust[sel & valid])),
                               "active": float(np.mean(trust[sel & valid] > 0))}
-    if method == "radar":
-        off = ts[(ts >= DROPOUT_S[0]) & (trust == 0)]
-        back = ts[(ts >= DROPOUT_S[1]) & (trust > 0)]
-        out["fallback_s"] = float(off[0] - DROPOUT_S[0]) if off.size else math.nan
-        out["resume_s"] = float(back[0] - DROPOUT_S[1]) if back.size else math.nan
-        out["gap_free"] = bool(valid[np.argmax(valid):].all())
     return out
 
 
 def dropout(page, seeds: list, duration_s: float) -> None:
     """The ``--dropout`` page: method radar through a 2-min radar outage."""
-    res = {m: [dropout_run(m, s, duration_s) for s in seeds] for m in ("radar", "adaptive")}
+    radar = [dropout_run("radar", s, duration_s) for s in seeds]
+    res = {"radar": radar, "adaptive": [dropout_run("adaptive", s, duration_s, r["resume_s"])
+                                        for s, r in zip(seeds, radar)]}
     page.text(f"Trials {duration_s / 60:g} min, seeds {seeds}, the radar off "
               f"{DROPOUT_S[0] / 60:g}-{DROPOUT_S[1] / 60:g} min; means over the seeds.")
     page.heading("Through the outage")
     rows = []
-    for name in DROPOUT_SPANS:
+    for name in (*DROPOUT_SPANS, BACK_SPAN):
         r = [x["spans"][name] for x in res["radar"]]
         p = [x["spans"][name] for x in res["adaptive"]]
         rel, rel_p = np.mean([x["rel"] for x in r], 0), np.mean([x["rel"] for x in p], 0)
