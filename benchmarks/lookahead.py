@@ -6,11 +6,12 @@
 
 Seeded simulated trials: the built-in carrier, SS6, 20 kn, head seas unless stated, 5 cm probe
 noise, the radar at its defaults (``sim.wave_radar.RadarConfig``), 20 min (8 with
-``--quick``), scored after the first 5 min against the true pitch; the engine gets the ship
-IMU's pitch online (noise and bias) and the scans as a bag would deliver them (at the end of
-each sweep).  Per case and method: the relative rms pitch error at 0-60 s (mean over the
-seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and the wall time of
-the whole run (the engine in this process, synchronous background jobs).
+``--quick``), scored after the first 5 min against the true motion; the engine gets the ship
+IMU's pitch online (noise and bias), the heave it measures (an MRU 5 accelerometer's
+specific force, double-integrated, once settled) and the scans as a bag would deliver them
+(at the end of each sweep).  Per case and method: the relative rms pitch error at 0-60 s
+(mean over the seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and
+the wall time of the whole run (the engine in this process, synchronous background jobs).
 
 Landing windows (``--windows``; long-crested and s = 10): the calls of ``evaluate --windows``
 at k = 2 and by the probability rule, scored against the true deck motion (pitch, heave, ramp
@@ -23,11 +24,16 @@ forecast, k = 2), and the reliability of the stated window probabilities (decile
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import sys
 import time
 
-import numpy as np
+# One BLAS thread, as the node and the CLI run the engine (before numpy is imported).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -41,10 +47,15 @@ from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
     score_calls,
     window_result,
 )
+from ship_motion_predictor.deck.deck_points import RAMP  # noqa: E402
+from ship_motion_predictor.deck.forecast import deck_forecast  # noqa: E402
 from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E402
+from ship_motion_predictor.engine import radar_method  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.replay import RawHistory, replay  # noqa: E402
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
+from ship_motion_predictor.sensor.ship_heave import settled_heave  # noqa: E402
+from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY  # noqa: E402
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
 from ship_motion_predictor.sim.wave_radar import RadarConfig, WaveRadar  # noqa: E402
 
@@ -67,15 +78,12 @@ DROPOUT_SPANS = {"before": (300.0, 600.0), "radar off": DROPOUT_S,
 DROPOUT_HORIZONS_S = (12, 20, 30)
 BACK_SPAN = "first 30 s of the look-ahead back"
 DROPOUT_ABOUT = (
-    "The long-crested case of the look-ahead benchmark (one 20-min trial per seed, 14 min "
-    "with ``--quick``) with the radar off from 10 to 12 min: no scan stamped in between, the "
-    "probe and the IMU as always. Per span of prediction instants: the relative rms pitch "
-    "error of method ``radar`` and of the probe path alone (``adaptive``, the same trial) at "
-    "12, 20 and 30 s, the share inside 1 stated sigma, the mean published trust horizon and "
-    "the share of instants with the look-ahead active (trust > 0), also over the first 30 s "
-    "after the look-ahead is back; and the time from the "
-    "stamp of the first missing scan to a trust horizon of 0, and from the first scan back to "
-    "the look-ahead active again.")
+    "The long-crested case (a 20-min trial per seed, 14 min with ``--quick``) with the radar "
+    "off from 10 to 12 min (no scan stamped in between). Per span of prediction instants: "
+    "the relative rms pitch error of method ``radar`` and of the probe path alone "
+    "(``adaptive``, same trial) at 12, 20 and 30 s, radar's share inside 1 stated sigma, its "
+    "mean trust horizon and share of instants active (trust > 0); the time from the first "
+    "missing scan's stamp to trust 0, and from the first scan back to trust > 0.")
 #: name -> the window settings compared (k = 2 is today's rule)
 RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=0.9),
          "P>=0.7": WindowSettings(probability_required=0.7)}
@@ -84,9 +92,13 @@ RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=
 def run(case: str, method: str, seed: int, duration_s: float, score_from_s: float,
         windows: bool = False) -> dict:
     trial_changes, radar_changes, _ = CASES[case]
-    cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05, **trial_changes)
+    cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05,
+                      imu_accel_noise_density=MRU5_NOISE_DENSITY,
+                      imu_accel_bias_m_s2=MRU5_BIAS_M_S2, **trial_changes)
     trial = simulate(cfg)
     t = cfg.start_stamp_ns * 1e-9 + trial.t_s
+    heave_t, heave_m, heave_var = settled_heave(t, trial["imu_orientation"],
+                                                trial["imu_specific_force"])
     scans, arrival = [], []
     if method == "radar":
         radar = WaveRadar(trial.sea, RadarConfig(**radar_changes))
@@ -97,12 +109,20 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
                         config=StreamingConfig(method=method, max_horizon_s=60.0))
     engine = make_engine(setup)
     history = RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
-                         radar_arrival_s=arrival)
-    rows, forecasts = [], []
+                         radar_arrival_s=arrival, heave_t=heave_t, heave_m=heave_m,
+                         heave_var_m2=heave_var)
+    rows, forecasts, motion = [], [], []
     rec = WindowCalls(engine, RULES) if windows else None
 
     def keep(p):
         rows.append((p.stamp_s, p.trajectory_rad, p.trajectory_std_rad, p.valid))
+        deck = deck_forecast(p) if p.valid else None
+        if deck is None:
+            nan = np.full(p.horizons_s.size, np.nan)
+            motion.append((nan, nan, nan, nan))
+        else:
+            motion.append((deck.value("heave"), deck.std_of("heave"), deck.value("ramp_z"),
+                           deck.std_of("ramp_z")))
         if rec is not None and p.stamp_s - t[0] >= score_from_s:
             rec(p)
             traj = rec.caller.forecast(p)
@@ -111,8 +131,20 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
                                   traj.positions.astype(np.float32),
                                   traj.std.astype(np.float32)))
 
+    jobs = []
+
+    def timed_job(job, run_job=radar_method.run_radar_job):
+        t1 = time.perf_counter()
+        out = run_job(job)
+        jobs.append(time.perf_counter() - t1)
+        return out
+
+    radar_method.run_radar_job = timed_job
     t0 = time.perf_counter()
-    replay(engine, history, keep)
+    try:
+        replay(engine, history, keep)
+    finally:
+        radar_method.run_radar_job = timed_job.__defaults__[0]
     wall = time.perf_counter() - t0
     stamps = np.array([r[0] for r in rows])
     traj = np.array([r[1] for r in rows])
@@ -120,11 +152,23 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     valid = np.array([r[3] for r in rows])
     res = score(stamps, traj, valid, HORIZONS_S, t, trial["pitch"], engine.config, t[0],
                 stds, score_from_s=score_from_s)
+    deck = {}
+    ramp_x = RAMP.x_m
+    truth = {"heave": trial["heave"], "ramp": trial["heave"] - ramp_x * trial["pitch"]}
+    for j, name in ((0, "heave"), (2, "ramp")):
+        m = np.array([r[j] for r in motion])
+        sd = np.array([r[j + 1] for r in motion])
+        ok = valid & np.all(np.isfinite(m), axis=1)
+        d = score(stamps, m, ok, HORIZONS_S, t, truth[name], engine.config, t[0], sd,
+                  score_from_s=score_from_s)
+        deck[name] = {"c1": d["coverage_1sigma"], "c2": d["coverage_2sigma"]}
     gain = None
     if engine.radar is not None:
         gain = engine.radar.status(stamps[-1]).gain
     out = {"rel": res["relative_rms_error"], "c1": res["coverage_1sigma"],
-           "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain}
+           "c2": res["coverage_2sigma"], "wall_s": wall, "gain": gain,
+           "job_ms": [1e3 * float(np.median(jobs)), 1e3 * float(np.percentile(jobs, 99))]
+           if jobs else None, "job_share": float(np.sum(jobs)) / duration_s, "deck": deck}
     if rec is not None:
         actual = actual_motion(t, trial["pitch"], t, trial["heave"], engine.config.grid_dt_s,
                                t[0] + score_from_s, pitch_rate=trial["pitch_rate"])
@@ -197,10 +241,9 @@ def window_tables(page, wins: dict) -> None:
                 "stated -> observed (calls)"], rows)
 
 
-def dropout_run(method: str, seed: int, duration_s: float, resume_s: float | None = None) -> dict:
-    """One long-crested trial with the radar off over ``DROPOUT_S``: per span the scores and
-    the trust horizon, and the fall-back and resumption delays (s); the span "first 30 s of
-    the look-ahead back" starts ``resume_s`` after the outage (method radar: its own)."""
+def dropout_run(method: str, seed: int, duration_s: float, resume_s: float = 0.0) -> dict:
+    """A long-crested trial, the radar off over ``DROPOUT_S``: scores and trust per span, the
+    fall-back and resumption delays (s); ``BACK_SPAN`` from ``resume_s`` (radar: its own)."""
     cfg = TrialConfig(duration_s=duration_s, seed=seed, noise_m=0.05)
     trial = simulate(cfg)
     t = cfg.start_stamp_ns * 1e-9 + trial.t_s
@@ -210,18 +253,15 @@ def dropout_run(method: str, seed: int, duration_s: float, resume_s: float | Non
         scans = [s.scan for s in radar.scans(duration_s)
                  if not DROPOUT_S[0] <= s.stamp_s < DROPOUT_S[1]]
         arrival = [s.stamp_ns * 1e-9 + radar.sweep_s for s in scans]
-    setup = EngineSetup(transfer_function=trial.sea.tf, speed_m_s=cfg.speed_m_s,
-                        heading_rad=cfg.heading_rad, probe_x_m=trial.sea.probe_x_m,
-                        config=StreamingConfig(method=method, max_horizon_s=60.0))
-    engine = make_engine(setup)
+    engine = make_engine(common.trial_setup(trial, StreamingConfig(method=method,
+                                                                   max_horizon_s=60.0)))
     rows = []
     replay(engine, RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
                               radar_arrival_s=arrival),
            lambda p: rows.append((p.stamp_s, p.trajectory_rad, p.trajectory_std_rad, p.valid,
                                   p.trust_horizon_s or 0.0)))
     stamps, traj, stds, valid, trust = (np.array([r[i] for r in rows]) for i in range(5))
-    ts = stamps - t[0]
-    out = {"spans": {}}
+    ts, out = stamps - t[0], {"spans": {}}
     if method == "radar":
         off = ts[(ts >= DROPOUT_S[0]) & (trust == 0)]
         back = ts[(ts >= DROPOUT_S[1]) & (trust > 0)]
@@ -249,10 +289,9 @@ def dropout(page, seeds: list, duration_s: float) -> None:
     page.heading("Through the outage")
     rows = []
     for name in (*DROPOUT_SPANS, BACK_SPAN):
-        r = [x["spans"][name] for x in res["radar"]]
-        p = [x["spans"][name] for x in res["adaptive"]]
-        rel, rel_p = np.mean([x["rel"] for x in r], 0), np.mean([x["rel"] for x in p], 0)
-        c1 = np.mean([x["c1"] for x in r], 0)
+        r, p = ([x["spans"][name] for x in res[m]] for m in ("radar", "adaptive"))
+        rel, rel_p, c1 = (np.mean([x[k] for x in v], 0) for v, k in ((r, "rel"), (p, "rel"),
+                                                                      (r, "c1")))
         rows.append([name] + [f"{x:.3f} / {y:.3f}" for x, y in zip(rel, rel_p)]
                     + ["/".join(f"{x:.2f}" for x in c1),
                        f"{np.mean([x['trust'] for x in r]):.1f}",
@@ -260,11 +299,10 @@ def dropout(page, seeds: list, duration_s: float) -> None:
     page.table(["span"] + [f"{h} s radar / probe" for h in DROPOUT_HORIZONS_S]
                + ["radar 1-sigma share " + "/".join(f"{h}" for h in DROPOUT_HORIZONS_S) + " s",
                   "mean trust s", "active %"], rows)
-    page.text("Trust horizon 0 after the first missing scan's stamp: "
-              + ", ".join(f"{x['fallback_s']:.1f}" for x in res["radar"])
-              + " s; the look-ahead active after the first scan back: "
-              + ", ".join(f"{x['resume_s']:.1f}" for x in res["radar"])
-              + " s; a valid prediction at every grid instant: "
+    d = {k: ", ".join(f"{x[k]:.1f}" for x in res["radar"]) for k in ("fallback_s", "resume_s")}
+    page.text(f"Trust horizon 0 after the first missing scan's stamp: {d['fallback_s']} s; "
+              f"the look-ahead active after the first scan back: {d['resume_s']} s; a valid "
+              "prediction at every grid instant: "
               + ("yes" if all(x["gap_free"] for x in res["radar"]) else "NO") + ".")
 
 
@@ -277,11 +315,13 @@ def main(argv=None) -> int:
     ap.add_argument("--no-windows", action="store_true", help="skip the landing windows")
     ap.add_argument("--dropout", action="store_true", help="instead: the radar off from 10 "
                     "to 12 min (page lookahead_dropout)")
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes "
+                    "(each run is one engine on one core; the wall times then share the "
+                    "machine)")
     a = ap.parse_args(argv)
     if a.dropout:
-        page = common.Report(a, __file__, "Look-ahead through a radar outage", DROPOUT_ABOUT,
-                             argv)
-        page.stem = "lookahead_dropout"
+        page = common.Report(a, __file__, "Look-ahead: a radar outage", DROPOUT_ABOUT, argv)
+        page.stem = "lookahead_dropout"  # its own page
         dropout(page, [int(s) for s in a.seeds.split(",")] if a.seeds else [a.seed],
                 840.0 if a.quick else 1200.0)
         page.finish()
@@ -291,18 +331,30 @@ def main(argv=None) -> int:
     seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
              else [a.seed] if a.quick else [a.seed + i for i in range(3)])
     out, wins = {}, {}
-    for case in a.cases.split(","):
-        for method in a.methods.split(","):
-            windows = case in WINDOW_CASES and not a.no_windows
-            runs = [run(case, method, s, duration, 300.0, windows) for s in seeds]
-            if windows:
-                wins[(case, method)] = [r.pop("windows") for r in runs]
-            out[(case, method)] = {
-                "rel": np.mean([r["rel"] for r in runs], axis=0).tolist(),
-                "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
-                "c2": np.mean([r["c2"] for r in runs], axis=0).tolist(),
-                "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-                "gain": [r["gain"] for r in runs]}
+    todo = [(case, method, s, duration, 300.0, case in WINDOW_CASES and not a.no_windows)
+            for case in a.cases.split(",") for method in a.methods.split(",") for s in seeds]
+    if a.jobs > 1:
+        with multiprocessing.get_context("spawn").Pool(a.jobs) as pool:
+            done = pool.starmap(run, todo)
+    else:
+        done = [run(*t) for t in todo]
+    results = {}
+    for t, r in zip(todo, done):
+        results.setdefault(t[:2], []).append(r)
+    for (case, method), runs in results.items():
+        windows = case in WINDOW_CASES and not a.no_windows
+        if windows:
+            wins[(case, method)] = [r.pop("windows") for r in runs]
+        out[(case, method)] = {
+            "rel": np.mean([r["rel"] for r in runs], axis=0).tolist(),
+            "c1": np.mean([r["c1"] for r in runs], axis=0).tolist(),
+            "c2": np.mean([r["c2"] for r in runs], axis=0).tolist(),
+            "wall_s": float(np.mean([r["wall_s"] for r in runs])),
+            "gain": [r["gain"] for r in runs],
+            "job_ms": [r["job_ms"] for r in runs if r["job_ms"]],
+            "job_share": float(np.mean([r["job_share"] for r in runs])),
+            "deck": {n: {c: np.mean([r["deck"][n][c] for r in runs], axis=0).tolist()
+                         for c in ("c1", "c2")} for n in ("heave", "ramp")}}
     page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
               "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
               "estimated radar gain per seed and the wall time of one run.")
@@ -316,10 +368,25 @@ def main(argv=None) -> int:
                    f"{v['wall_s']:.0f}"] for (case, method), v in out.items()])
     page.heading("Calibration")
     page.text("Share of errors inside 1 sigma / 2 sigma of the published std "
-              "(goal 62-74 % / 92-97 %).")
-    page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S],
-               [[case, method] + [f"{x:.2f}/{y:.2f}" for x, y in zip(v["c1"], v["c2"])]
-                for (case, method), v in out.items()])
+              "(goal 62-74 % / 92-97 %): pitch, heave and the ramp's vertical displacement "
+              "(the deck forecast's), against the true motion.")
+    page.table(["case", "method", "motion"] + [f"{h} s" for h in HORIZONS_S],
+               [[case, method, name] + [f"{x:.2f}/{y:.2f}" for x, y in zip(c["c1"], c["c2"])]
+                for (case, method), v in out.items()
+                for name, c in (("pitch", v), ("heave", v["deck"]["heave"]),
+                                ("ramp z", v["deck"]["ramp"]))])
+    page.heading("Compute")
+    page.text("One BLAS thread, as the node and the CLI run; the reconstruction is one "
+              "background job per radar rotation (2.5 s): its wall time (median and p99 over "
+              "the runs' jobs) and its share of one core over the trial; the whole engine's "
+              "speed over real time (goal: the reconstruction under 60 % of one core).")
+    page.table(["case", "method", "job median ms", "job p99 ms", "share of a core %",
+                "engine x real time"],
+               [[case, method,
+                 f"{np.mean([j[0] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                 f"{np.max([j[1] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                 f"{100 * v['job_share']:.1f}" if v["job_ms"] else "",
+                 f"{duration / v['wall_s']:.0f}"] for (case, method), v in out.items()])
     if wins:
         window_tables(page, wins)
     common.emit_json(a, {"accuracy": {f"{c}|{m}": v for (c, m), v in out.items()},
