@@ -2,7 +2,7 @@
 """Look-ahead: method ``radar`` (wave radar + probe) beside the probe-only ``adaptive``.
 
     python benchmarks/lookahead.py [--quick] [--docs] [--json] [--cases a,b] [--seeds 1,2,3]
-    python benchmarks/lookahead.py --dropout [--quick] [--docs] [--seeds 1,2,3]
+    python benchmarks/lookahead.py --cases "" --dropout [--quick]   (the outage alone)
 
 Seeded simulated trials: the built-in carrier, SS6, 20 kn, head seas unless stated, 5 cm probe
 noise, the radar at its defaults (``sim.wave_radar.RadarConfig``), 20 min (8 with
@@ -19,6 +19,13 @@ and touchdown z and vz): false go, false announcements, the share of quiet perio
 >= 5 s ahead, the perfect-forecast reference (the same calls with the true motion as the
 forecast, k = 2), and the reliability of the stated window probabilities (deciles: stated
 -> observed, Brier skill score against the observed frequency).
+
+A radar outage (``--dropout``; long-crested, a 20-min trial per seed, 14 min with
+``--quick``): the radar off from 10 to 12 min (no scan stamped in between). Per span of
+prediction instants: the error of method ``radar`` and of the probe path alone (``adaptive``,
+same trial) at 12, 20 and 30 s, radar's share inside 1 stated sigma, its mean trust horizon
+and share of instants active (trust > 0); the time from the first missing scan's stamp to
+trust 0, and from the first scan back to trust > 0.
 """
 
 from __future__ import annotations
@@ -77,13 +84,6 @@ DROPOUT_SPANS = {"before": (300.0, 600.0), "radar off": DROPOUT_S,
                  "first minute back": (720.0, 780.0), "after": (780.0, math.inf)}
 DROPOUT_HORIZONS_S = (12, 20, 30)
 BACK_SPAN = "first 30 s of the look-ahead back"
-DROPOUT_ABOUT = (
-    "The long-crested case (a 20-min trial per seed, 14 min with ``--quick``) with the radar "
-    "off from 10 to 12 min (no scan stamped in between). Per span of prediction instants: "
-    "the relative rms pitch error of method ``radar`` and of the probe path alone "
-    "(``adaptive``, same trial) at 12, 20 and 30 s, radar's share inside 1 stated sigma, its "
-    "mean trust horizon and share of instants active (trust > 0); the time from the first "
-    "missing scan's stamp to trust 0, and from the first scan back to trust > 0.")
 #: name -> the window settings compared (k = 2 is today's rule)
 RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=0.9),
          "P>=0.7": WindowSettings(probability_required=0.7)}
@@ -280,13 +280,13 @@ def dropout_run(method: str, seed: int, duration_s: float, resume_s: float = 0.0
 
 
 def dropout(page, seeds: list, duration_s: float) -> None:
-    """The ``--dropout`` page: method radar through a 2-min radar outage."""
+    """The ``--dropout`` section: method radar through a 2-min radar outage."""
     radar = [dropout_run("radar", s, duration_s) for s in seeds]
     res = {"radar": radar, "adaptive": [dropout_run("adaptive", s, duration_s, r["resume_s"])
                                         for s, r in zip(seeds, radar)]}
     page.text(f"Trials {duration_s / 60:g} min, seeds {seeds}, the radar off "
               f"{DROPOUT_S[0] / 60:g}-{DROPOUT_S[1] / 60:g} min; means over the seeds.")
-    page.heading("Through the outage")
+    page.heading("A radar outage")
     rows = []
     for name in (*DROPOUT_SPANS, BACK_SPAN):
         r, p = ([x["spans"][name] for x in res[m]] for m in ("radar", "adaptive"))
@@ -313,26 +313,20 @@ def main(argv=None) -> int:
                     "the next two; --quick: --seed)")
     ap.add_argument("--methods", default="radar,adaptive")
     ap.add_argument("--no-windows", action="store_true", help="skip the landing windows")
-    ap.add_argument("--dropout", action="store_true", help="instead: the radar off from 10 "
-                    "to 12 min (page lookahead_dropout)")
+    ap.add_argument("--dropout", action="store_true", help="also: the radar off from 10 to "
+                    "12 min (long-crested)")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes "
                     "(each run is one engine on one core; the wall times then share the "
                     "machine)")
     a = ap.parse_args(argv)
-    if a.dropout:
-        page = common.Report(a, __file__, "Look-ahead: a radar outage", DROPOUT_ABOUT, argv)
-        page.stem = "lookahead_dropout"  # its own page
-        dropout(page, [int(s) for s in a.seeds.split(",")] if a.seeds else [a.seed],
-                840.0 if a.quick else 1200.0)
-        page.finish()
-        return 0
     page = common.Report(a, __file__, "Look-ahead from the wave radar", ABOUT, argv)
     duration = 480.0 if a.quick else 1200.0
     seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
              else [a.seed] if a.quick else [a.seed + i for i in range(3)])
     out, wins = {}, {}
     todo = [(case, method, s, duration, 300.0, case in WINDOW_CASES and not a.no_windows)
-            for case in a.cases.split(",") for method in a.methods.split(",") for s in seeds]
+            for case in a.cases.split(",") if case for method in a.methods.split(",")
+            for s in seeds]
     if a.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(a.jobs) as pool:
             done = pool.starmap(run, todo)
@@ -355,40 +349,43 @@ def main(argv=None) -> int:
             "job_share": float(np.mean([r["job_share"] for r in runs])),
             "deck": {n: {c: np.mean([r["deck"][n][c] for r in runs], axis=0).tolist()
                          for c in ("c1", "c2")} for n in ("heave", "ramp")}}
-    page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
-              "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
-              "estimated radar gain per seed and the wall time of one run.")
-    page.heading("Accuracy")
-    page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S]
-               + ["goal 9/12/20/30 s", "gain", "wall s"],
-               [[case, method] + [f"{x:.3f}" for x in v["rel"]]
-                + ["/".join(f"{x:.2f}" for x in CASES[case][2])
-                   if CASES[case][2] and method == "radar" else "",
-                   ", ".join(f"{x:.2f}" for x in v["gain"] if x is not None),
-                   f"{v['wall_s']:.0f}"] for (case, method), v in out.items()])
-    page.heading("Calibration")
-    page.text("Share of errors inside 1 sigma / 2 sigma of the published std "
-              "(goal 62-74 % / 92-97 %): pitch, heave and the ramp's vertical displacement "
-              "(the deck forecast's), against the true motion.")
-    page.table(["case", "method", "motion"] + [f"{h} s" for h in HORIZONS_S],
-               [[case, method, name] + [f"{x:.2f}/{y:.2f}" for x, y in zip(c["c1"], c["c2"])]
-                for (case, method), v in out.items()
-                for name, c in (("pitch", v), ("heave", v["deck"]["heave"]),
-                                ("ramp z", v["deck"]["ramp"]))])
-    page.heading("Compute")
-    page.text("One BLAS thread, as the node and the CLI run; the reconstruction is one "
-              "background job per radar rotation (2.5 s): its wall time (median and p99 over "
-              "the runs' jobs) and its share of one core over the trial; the whole engine's "
-              "speed over real time (goal: the reconstruction under 60 % of one core).")
-    page.table(["case", "method", "job median ms", "job p99 ms", "share of a core %",
-                "engine x real time"],
-               [[case, method,
-                 f"{np.mean([j[0] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
-                 f"{np.max([j[1] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
-                 f"{100 * v['job_share']:.1f}" if v["job_ms"] else "",
-                 f"{duration / v['wall_s']:.0f}"] for (case, method), v in out.items()])
+    if out:
+        page.text(f"Trials {duration / 60:g} min, seeds {seeds}, scored after 5 min; relative rms "
+                  "pitch error (mean over the seeds), the goal at 9 / 12 / 20 / 30 s, the "
+                  "estimated radar gain per seed and the wall time of one run.")
+        page.heading("Accuracy")
+        page.table(["case", "method"] + [f"{h} s" for h in HORIZONS_S]
+                   + ["goal 9/12/20/30 s", "gain", "wall s"],
+                   [[case, method] + [f"{x:.3f}" for x in v["rel"]]
+                    + ["/".join(f"{x:.2f}" for x in CASES[case][2])
+                       if CASES[case][2] and method == "radar" else "",
+                       ", ".join(f"{x:.2f}" for x in v["gain"] if x is not None),
+                       f"{v['wall_s']:.0f}"] for (case, method), v in out.items()])
+        page.heading("Calibration")
+        page.text("Share of errors inside 1 sigma / 2 sigma of the published std "
+                  "(goal 62-74 % / 92-97 %): pitch, heave and the ramp's vertical displacement "
+                  "(the deck forecast's), against the true motion.")
+        page.table(["case", "method", "motion"] + [f"{h} s" for h in HORIZONS_S],
+                   [[case, method, name] + [f"{x:.2f}/{y:.2f}" for x, y in zip(c["c1"], c["c2"])]
+                    for (case, method), v in out.items()
+                    for name, c in (("pitch", v), ("heave", v["deck"]["heave"]),
+                                    ("ramp z", v["deck"]["ramp"]))])
+        page.heading("Compute")
+        page.text("One BLAS thread, as the node and the CLI run; the reconstruction is one "
+                  "background job per radar rotation (2.5 s): its wall time (median and p99 over "
+                  "the runs' jobs) and its share of one core over the trial; the whole engine's "
+                  "speed over real time (goal: the reconstruction under 60 % of one core).")
+        page.table(["case", "method", "job median ms", "job p99 ms", "share of a core %",
+                    "engine x real time"],
+                   [[case, method,
+                     f"{np.mean([j[0] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                     f"{np.max([j[1] for j in v['job_ms']]):.0f}" if v["job_ms"] else "",
+                     f"{100 * v['job_share']:.1f}" if v["job_ms"] else "",
+                     f"{duration / v['wall_s']:.0f}"] for (case, method), v in out.items()])
     if wins:
         window_tables(page, wins)
+    if a.dropout:
+        dropout(page, seeds, 840.0 if a.quick else 1200.0)
     common.emit_json(a, {"accuracy": {f"{c}|{m}": v for (c, m), v in out.items()},
                          "windows": {f"{c}|{m}": v for (c, m), v in wins.items()}})
     page.finish()
