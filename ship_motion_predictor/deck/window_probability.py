@@ -18,19 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.horizon_correlation import CHANNELS
 from .deck_points import DEFAULT_POINTS, DeckTrajectory
 
-_CHANNEL = {"heave": 0, "pitch": 1, "heave_rate": 2, "pitch_rate": 3}
+_CHANNEL = {c: i for i, c in enumerate(CHANNELS)}
 
 
 @dataclass(frozen=True)
 class WindowOdds:
     """Sample paths of the trajectory's limited quantities on the correlation's sub-grid:
-    which samples are inside every limit at each sub-grid horizon, and the pointwise
+    where each leaves the limits first from each sub-grid horizon on, and the pointwise
     probabilities there."""
 
     horizons_s: np.ndarray  #: (m,) the sub-grid, s from the data instant
-    inside: np.ndarray  #: (n, m) bool: sample inside every limit at that horizon
     pointwise: np.ndarray  #: (m,) smallest pointwise probability over the limits
     next_out: np.ndarray  #: (n, m) first sub-grid index >= i where the sample is outside
 
@@ -131,7 +131,7 @@ def window_odds(traj: DeckTrajectory, correlation, limits, units: UnitPaths | No
         pointwise = np.minimum(pointwise, _pointwise(v, std, lim))
     out = np.where(inside, m, np.arange(m)[None, :])
     next_out = np.minimum.accumulate(out[:, ::-1], axis=1)[:, ::-1]
-    return WindowOdds(idx * correlation.dt, inside, pointwise, next_out)
+    return WindowOdds(idx * correlation.dt, pointwise, next_out)
 
 
 def _mix(name: str, points) -> dict[int, float]:
