@@ -191,6 +191,11 @@ def fmt(x, spec: str = ".3f") -> str:
     return format(x, spec)
 
 
+def percent(x: float) -> str:
+    """A share as a percentage with one decimal, "n/a" when undefined."""
+    return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"
+
+
 def emit_json(args, obj) -> None:
     if args.json:
         print(json.dumps(obj, default=float))

@@ -52,7 +52,7 @@ from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E4
 from ship_motion_predictor.engine import radar_method  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.replay import RawHistory, replay  # noqa: E402
-from ship_motion_predictor.engine.setup import EngineSetup, make_engine  # noqa: E402
+from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
 from ship_motion_predictor.sensor.ship_heave import settled_heave  # noqa: E402
 from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY  # noqa: E402
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate  # noqa: E402
@@ -90,10 +90,8 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
         radar = WaveRadar(trial.sea, RadarConfig(**radar_changes))
         scans = [s.scan for s in radar.scans(duration_s)]
         arrival = [s.stamp_ns * 1e-9 + radar.sweep_s for s in scans]
-    setup = EngineSetup(transfer_function=trial.sea.tf, speed_m_s=cfg.speed_m_s,
-                        heading_rad=cfg.heading_rad, probe_x_m=trial.sea.probe_x_m,
-                        config=StreamingConfig(method=method, max_horizon_s=60.0))
-    engine = make_engine(setup)
+    engine = make_engine(common.trial_setup(trial, StreamingConfig(method=method,
+                                                                   max_horizon_s=60.0)))
     history = RawHistory(t, trial["eta_probe"], t, trial["imu_pitch"], radar_scans=scans,
                          radar_arrival_s=arrival, heave_t=heave_t, heave_m=heave_m,
                          heave_var_m2=heave_var)
@@ -176,10 +174,6 @@ def _pooled(results: list, who) -> dict:
             "avail": got / q if q else math.nan}
 
 
-def _pct(x: float) -> str:
-    return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"
-
-
 def window_tables(page, wins: dict) -> None:
     """The windows' scores and the reliability of their probabilities."""
     page.heading("Landing windows")
@@ -192,9 +186,9 @@ def window_tables(page, wins: dict) -> None:
         perfect = _pooled(results, lambda r: r["perfect"])
         for rule in RULES:
             f = _pooled(results, lambda r, rule=rule: r["predicted"][rule])
-            rows.append([case, method, rule, f["go"], _pct(f["false_go"]), f["ann"],
-                         _pct(f["false_ann"]), f["quiet"], _pct(f["avail"]),
-                         _pct(perfect["avail"])])
+            rows.append([case, method, rule, f["go"], common.percent(f["false_go"]), f["ann"],
+                         common.percent(f["false_ann"]), f["quiet"], common.percent(f["avail"]),
+                         common.percent(perfect["avail"])])
     page.table(["case", "method", "rule", "go calls", "false go %", "announced",
                 "false ann. %", "quiet periods", ">= 5 s ahead %", "perfect %"], rows)
     page.heading("Window probabilities")
@@ -221,7 +215,7 @@ def window_tables(page, wins: dict) -> None:
             held = sum(x["held"] for x in rel) / n if n else math.nan
             clim = held * (1 - held)
             bss = 1 - brier / clim if n and clim > 0 else math.nan
-            rows.append([case, method, rule, n, _pct(held), f"{brier:.3f}",
+            rows.append([case, method, rule, n, common.percent(held), f"{brier:.3f}",
                          "n/a" if not math.isfinite(bss) else f"{bss:.2f}", text])
     page.table(["case", "method", "rule", "calls", "held %", "Brier", "skill",
                 "stated -> observed (calls)"], rows)

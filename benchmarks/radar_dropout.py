@@ -97,7 +97,7 @@ def dropout(page, seeds: list, duration_s: float) -> dict:
         rows.append([name] + [f"{x:.3f} / {y:.3f}" for x, y in zip(rel, rel_p)]
                     + ["/".join(f"{x:.2f}" for x in c1),
                        f"{np.mean([x['trust'] for x in r]):.1f}",
-                       _pct(float(np.mean([x["active"] for x in r])))])
+                       common.percent(float(np.mean([x["active"] for x in r])))])
     page.table(["span"] + [f"{h} s radar / probe" for h in DROPOUT_HORIZONS_S]
                + ["radar 1-sigma share " + "/".join(f"{h}" for h in DROPOUT_HORIZONS_S) + " s",
                   "mean trust s", "active %"], rows)
@@ -109,10 +109,6 @@ def dropout(page, seeds: list, duration_s: float) -> dict:
     return res
 
 
-
-
-def _pct(x: float) -> str:
-    return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"
 
 
 def main(argv=None) -> int:
