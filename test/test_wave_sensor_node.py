@@ -256,6 +256,10 @@ def test_topic_input_stamps_values_imu_loss(start_node, harness):
     node = start_node("wave_sensor", "--ros-args", "-p", "mount_height_m:=19.0",
                       "-p", "warmup_s:=2.0", "-p", "diagnostics_period_s:=0.25", *NO_LEVER)
     h.wait_ready(node, "topics")
+    # "ok" turns on the IMU's clock; the first range is stamped 0.1 s old, so it needs the
+    # warm-up over 0.1 s earlier: two more diagnostics periods (0.5 s) make sure of it
+    n_diags = len(h.diags)
+    h.wait(lambda h: len(h.diags) >= n_diags + 2, 5, "two more diagnostics")
     from sensor_msgs.msg import Range
 
     sent = []
