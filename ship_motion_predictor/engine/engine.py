@@ -85,6 +85,8 @@ class StreamingPredictor:
                                    self._swap_kernels, lambda res: self.radar.install(res))
         self.radar = RadarMethod.of(c.radar, kernel, transfer_function, self.dt, self.n_h,
                                     self.counters, self.schedule) if radar_on else None
+        if self.radar is not None:  # the measured heave on the grid, for the radar's blend
+            self.residuals.heave.on_grid_pitch = self.radar.grid_heave
         self._grid_t = float("nan")
         self._restart()
 
@@ -111,7 +113,7 @@ class StreamingPredictor:
         elif kernel_changed:
             self.adaptive.reconfigure(plan.kernel, ks.ADAPTIVE_CARRY)
 
-    def _grid_pitch(self, k: int, pitch_rad: float) -> None:
+    def _grid_pitch(self, k: int, pitch_rad: float, _error_var: float) -> None:
         if self.adaptive is not None:
             self.adaptive.push_pitch(k, pitch_rad)
         if self.radar is not None:
@@ -179,11 +181,9 @@ class StreamingPredictor:
         return engine_status(self)
 
     def online_skill(self, pending: bool = True) -> OnlineSkill:
-        """Running (EW) scores per horizon from :meth:`push_pitch`; NaN where none yet.
-
+        """Running (EW) scores per horizon from :meth:`push_pitch`, NaN where none yet;
         ``pending=False``: only the scores folded so far (independent of how pitch and waves
-        interleave, like the std; cheap).
-        """
+        interleave, like the std; cheap)."""
         return self.residuals.online_skill(self._plan.horizons_s, pending)
 
     # ------------------------------------------------- replacing an engine

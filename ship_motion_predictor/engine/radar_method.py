@@ -73,6 +73,7 @@ class RadarMethod:
         self._kept_k = np.full(n_keep, -1, np.int64)
         self._kept = np.full((n_keep, 2, self.coarse.size), np.nan)  # probe, radar
         self._pitch: list = []
+        self._heave: list = []
         self._last_pitch: list = []
         self._noise_sums = (0.0, 0.0)
         self._noise_lam = math.exp(-dt / s.blend_memory_s)
@@ -96,6 +97,10 @@ class RadarMethod:
 
     def grid_pitch(self, k: int, pitch_rad: float) -> None:
         self._pitch.append((k, pitch_rad))
+
+    def grid_heave(self, k: int, heave_m: float, error_var_m2: float) -> None:
+        """The measured CG heave of grid instant k (m up) and its stated error variance."""
+        self._heave.append((k, heave_m, error_var_m2))
 
     def _noise(self, k: int, pitch_rad: float) -> None:
         """The IMU's white noise: E[(second difference)^2] = 6 sigma^2 (the ship's pitch is
@@ -252,6 +257,7 @@ class RadarMethod:
                 if np.isfinite(a) and np.isfinite(r):
                     self.blend.add(c, a - y, r - y)
         self._pitch = keep
+        self._heave = [x for x in self._heave if x[0] > k - lag]
 
     def _blend(self, k: int, tk: float, pred: Prediction) -> Prediction:
         win = None if self.clock.down(tk) else self._radar_window(tk)

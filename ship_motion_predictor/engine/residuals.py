@@ -52,13 +52,14 @@ class OnlineResiduals:
     None for the non-negative term, else the signed one with that floor (module docstring)."""
 
     def __init__(self, config: StreamingConfig, n_h: int, counters: dict,
-                 on_grid_pitch: Callable[[int, float], None] | None = None,
+                 on_grid_pitch: Callable[[int, float, float], None] | None = None,
                  names: tuple[str, str, str, str] = PITCH_COUNTERS,
                  shrink_floor: float | None = None):
         c = config
         self._received, self._rejected, self._scored, self._late = names
         self.shrink_floor = shrink_floor
-        self.on_grid_pitch = on_grid_pitch  #: gets (grid index, pitch) of each grid instant
+        #: gets (grid index, value, its stated error variance) of each grid instant
+        self.on_grid_pitch = on_grid_pitch
         self.dt = c.grid_dt_s
         self.max_gap_s = c.max_gap_s
         self.min_samples = c.residual_min_samples
@@ -187,7 +188,7 @@ class OnlineResiduals:
     def _score(self, k: int, y: float) -> int:
         """Keep pitch y of grid instant k; score the stored predictions whose target it is."""
         if self.on_grid_pitch is not None:
-            self.on_grid_pitch(k, y)
+            self.on_grid_pitch(k, y, self._r)
         ps = k % self._n_slots
         self._pg_k[ps] = k
         self._pg_y[ps] = y
