@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from ship_motion_predictor.app.evaluation import score
+from ship_motion_predictor.deck.forecast import deck_forecast
 from ship_motion_predictor.engine.background import ThreadedRunner
 from ship_motion_predictor.engine.config import StreamingConfig
+from ship_motion_predictor.engine.predictions import published_heave_pitch_cov
+from ship_motion_predictor.engine.radar_blend import Blend, CrossBlend
 from ship_motion_predictor.engine.radar_field import (
     FieldGrid,
     GainEstimate,
@@ -19,7 +22,6 @@ from ship_motion_predictor.engine.radar_field import (
     solve,
 )
 from ship_motion_predictor.engine.radar_forecast import Track, field_phasors, motion_rows
-from ship_motion_predictor.engine.radar_lookahead import Blend
 from ship_motion_predictor.engine.replay import RawHistory, replay
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine
 from ship_motion_predictor.radar_cloud import RadarScan
@@ -62,9 +64,40 @@ def test_gain_estimate_and_blend():
         ea, er = rng.normal(scale=[1.0, 0.3])
         b.add(0, ea, er)
         b.add(1, er, ea)
-    w, std = b.weights(np.array([0.5, 0.5]))
+    bw = b.weights(np.array([0.5, 0.5]))
+    w, std = bw.w, bw.std
     assert w[0] > 0.85 and w[1] < 0.15  # the better one dominates
     assert np.all(std < 0.32)  # never worse than the better input
+    # the same sums added per horizon or for several horizons at once, to the last bit
+    b2, b3 = Blend(3, 50.0, 1), Blend(3, 50.0, 1)
+    for ea, er in rng.normal(size=(20, 2, 3)):
+        for c in range(3):
+            b2.add(c, ea[c], er[c])
+        b3.add(np.arange(3), ea, er)
+    np.testing.assert_array_equal(b2.sums, b3.sums)
+
+
+def test_cross_blend_measures_the_pitch_heave_error_covariance():
+    rng = np.random.default_rng(4)
+    n, lam = 40000, 1e5
+    b_p, b_z, cross = Blend(1, lam, 100, lam), Blend(1, lam, 100, lam), CrossBlend(1, lam, 100)
+    # probe-path and radar errors of pitch (a, r) and heave (b, q): correlated pairs
+    cov = np.array([[1.0, 0.2, 0.6, 0.1], [0.2, 0.25, 0.1, 0.15],
+                    [0.6, 0.1, 2.0, 0.3], [0.1, 0.15, 0.3, 0.5]])
+    e = rng.multivariate_normal([0.1, 0.0, -0.2, 0.05], cov, size=n)
+    for a, r, b, q in e:
+        b_p.add(0, a, r)
+        b_z.add(0, b, q)
+        cross.add(np.array([0]), np.array([[a], [r]]), np.array([[b], [q]]))
+    wp, wz = b_p.weights(np.zeros(1)), b_z.weights(np.zeros(1))
+    # the blended errors' covariance, about their means
+    ep = (1 - wp.w[0]) * e[:, 0] + wp.w[0] * e[:, 1]
+    ez = (1 - wz.w[0]) * e[:, 2] + wz.w[0] * e[:, 3]
+    want = np.cov(ep, ez)[0, 1]
+    assert 0.5 < wp.w[0] < 1.0 and 0.5 < wz.w[0] < 1.0
+    assert cross.covariance(wp, wz)[0] == pytest.approx(want, rel=0.1, abs=0.01)
+    # not yet measured: NaN
+    assert np.isnan(CrossBlend(1, lam, 100).covariance(wp, wz)[0])
 
 
 @pytest.fixture(scope="module")
@@ -78,10 +111,11 @@ def trial():
 
 
 def run(trial, method="radar", scans=None, runner=None, max_horizon_s=30.0, arrival_s=None,
-        each=None, **config):
+        each=None, heave_noise_m=None, **config):
     """The engine on ``trial`` (its scans, or ``scans`` arriving at ``arrival_s``, default
-    at the end of each sweep); ``each(engine, prediction)`` after every prediction;
-    ``config``: more StreamingConfig fields."""
+    at the end of each sweep); ``each(engine, prediction)`` after every prediction; the true
+    heave measured with white noise ``heave_noise_m`` (None: no heave); ``config``: more
+    StreamingConfig fields."""
     tr, t, all_scans, sweep = trial
     scans = all_scans if scans is None else scans
     setup = EngineSetup(transfer_function=tr.sea.tf, speed_m_s=tr.config.speed_m_s,
@@ -90,8 +124,13 @@ def run(trial, method="radar", scans=None, runner=None, max_horizon_s=30.0, arri
                                                **config))
     eng = make_engine(setup, runner)
     arrival_s = [s.stamp_ns * 1e-9 + sweep for s in scans] if arrival_s is None else arrival_s
+    heave = {}
+    if heave_noise_m is not None:
+        noise = np.random.default_rng(7).normal(scale=heave_noise_m, size=t.size)
+        heave = dict(heave_t=t, heave_m=tr["heave"] + noise,
+                     heave_var_m2=np.full(t.size, heave_noise_m**2))
     hist = RawHistory(t, tr["eta_probe"], t, tr["imu_pitch"], radar_scans=scans,
-                      radar_arrival_s=arrival_s)
+                      radar_arrival_s=arrival_s, **heave)
     preds = []
 
     def keep(p):
@@ -130,6 +169,41 @@ def test_radar_beats_the_probe_path_far_ahead(trial, radar_run):
     assert np.all(radar[:2] < probe[:2] + 0.01)
     st = eng.status().radar
     assert st.active and st.trust_horizon_s > 20.0 and 0.7 < st.gain < 1.1
+
+
+def test_measured_heave_gets_its_own_blend_and_the_deck_its_covariance(trial):
+    eng, preds = run(trial, heave_noise_m=0.02, max_horizon_s=20.0)
+    tr, t, _, _ = trial
+    r = eng.radar
+    c12 = int(np.flatnonzero(r.coarse * r.dt >= 12.0)[0])
+    assert r.heave_blend.count[c12] > r.blend.min_samples and r.cross.count[c12] > 300
+    assert r.heave_noise_var == pytest.approx(0.02**2)
+    p = preds[-1]
+    cov = p.measured_pitch_heave_cov
+    assert cov is not None and np.all(np.isfinite(cov))
+    sd = p.trajectory_std_rad * p.heave_trajectory_std_m
+    assert np.all(np.abs(cov) <= 0.99 * sd + 1e-15)
+    near = p.horizons_s <= r.settings.probe_only_s
+    p0 = replace(p, measured_pitch_heave_cov=None)
+    np.testing.assert_array_equal(cov[near], published_heave_pitch_cov(p0)[near])
+    assert deck_forecast(p) is not None
+    # the radar's heave is the better one far ahead: the blend takes it, and its error
+    # against the true heave is well below the probe path's
+    hs = p.horizons_s
+    i12 = int(np.flatnonzero(hs >= 12.0)[0])
+    late = [q for q in preds if q.valid and q.stamp_s - t[0] > 200.0]
+    stamps = np.array([q.stamp_s for q in late])
+    true12 = np.interp(stamps + hs[i12], t, tr["heave"])
+    err = np.array([q.heave_trajectory_m[i12] for q in late]) - true12
+    std = np.array([q.heave_trajectory_std_m[i12] for q in late])
+    _, probe = run(trial, "adaptive", max_horizon_s=20.0)
+    probe = [q for q in probe if q.valid and q.stamp_s - t[0] > 200.0]
+    perr = np.array([q.heave_trajectory_m[i12] for q in probe]) - np.interp(
+        np.array([q.stamp_s for q in probe]) + hs[i12], t, tr["heave"])
+    assert r.heave_blend.weights(np.zeros(r.coarse.size)).w[c12] > 0.8
+    assert np.sqrt(np.mean(err**2)) < 0.8 * np.sqrt(np.mean(perr**2))
+    # its std from its measured errors (a short trial: few independent errors)
+    assert 0.45 < np.mean(np.abs(err) <= std) < 0.85 and np.mean(np.abs(err) <= 2 * std) > 0.75
 
 
 def test_threaded_runner_gives_the_same_numbers(trial, radar_run):

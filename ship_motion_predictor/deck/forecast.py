@@ -7,13 +7,12 @@ term learnt from the measured pitch; for ``adaptive`` the rms of its own errors,
 smaller than the analytic), var_z the published heave variance (the analytic one plus the
 term learnt from the measured heave, which can also shrink it: engine/motion_residuals.py;
 the analytic one without an IMU specific force; method ``radar``: the blend's), and
-cov_z,theta the analytic one scaled by sqrt(published / analytic) of each motion whose
-published variance is the smaller (the correlation coefficient kept; a larger one is excess
-error taken as independent of the other motion's).  Rate errors: the engine's analytic
-covariance of the rates d/dh, each rate variance scaled by the factor the model-error term
-gives that motion's variance at that horizon (published / analytic; the pitch's >= 1), i.e.
-the excess error taken to have the analytic error's spectral shape.  Both 2 x 2 matrices stay
-covariance matrices.
+cov_z,theta :func:`~..engine.predictions.published_heave_pitch_cov` (the analytic one scaled
+to the published stds; method ``radar``: its blend's measured one).  Rate errors: the
+engine's analytic covariance of the rates d/dh, each rate variance scaled by the factor the
+model-error term gives that motion's variance at that horizon (published / analytic; the
+pitch's >= 1), i.e. the excess error taken to have the analytic error's spectral shape.
+Both 2 x 2 matrices stay covariance matrices.
 """
 
 from __future__ import annotations
@@ -23,6 +22,7 @@ import math
 import numpy as np
 
 from ..engine.config import Prediction
+from ..engine.predictions import published_heave_pitch_cov
 from .deck_points import (
     DEFAULT_POINTS,
     DeckTrajectory,
@@ -46,24 +46,18 @@ def motion_forecast(pred: Prediction) -> MotionForecast | None:
     without K_z).  A refilling prediction gives NaN values and stds (no go)."""
     if pred.heave_trajectory_m is None:
         return None
-    n = pred.horizons_s.size
-    nan = np.full(n, np.nan)
     pitch_var = pred.trajectory_std_rad ** 2
     heave_var = pred.heave_trajectory_std_m ** 2
-    cov = pred.pitch_heave_cov if pred.pitch_heave_cov is not None else nan
+    cov = published_heave_pitch_cov(pred)
     rate = None
     r, a = pred.rate_error, pred.analytic_error
-    if a is not None:
+    if a is not None and r is not None:
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = pitch_var / a.pitch_var  # published / analytic pitch variance
             z_ratio = heave_var / a.heave_var  # the same of heave
-        for rt in (ratio, z_ratio):
-            shrunk = rt < 1.0 - 1e-9  # (the published std of an analytic one rounds to it)
-            cov = np.where(shrunk, cov * np.sqrt(np.clip(rt, 0.0, 1.0)), cov)
-        if r is not None:
-            z_rate = np.where(np.abs(z_ratio - 1.0) > 1e-9, z_ratio, 1.0)
-            rate = JointCovariance(r.heave_var * z_rate, r.pitch_var * np.maximum(ratio, 1.0),
-                                   r.heave_pitch_cov * np.sqrt(np.minimum(z_rate, 1.0)))
+        z_rate = np.where(np.abs(z_ratio - 1.0) > 1e-9, z_ratio, 1.0)
+        rate = JointCovariance(r.heave_var * z_rate, r.pitch_var * np.maximum(ratio, 1.0),
+                               r.heave_pitch_cov * np.sqrt(np.minimum(z_rate, 1.0)))
     return MotionForecast(pred.horizons_s, pred.heave_trajectory_m, pred.trajectory_rad,
                           JointCovariance(heave_var, pitch_var, cov), rate)
 

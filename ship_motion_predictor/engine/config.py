@@ -178,7 +178,10 @@ class Prediction:
     heave_std_m: float | None = None
     heave_trajectory_m: np.ndarray | None = None  #: (n_h,)
     heave_trajectory_std_m: np.ndarray | None = None  #: (n_h,)
-    pitch_heave_cov: np.ndarray | None = None  #: (n_h,) m rad
+    pitch_heave_cov: np.ndarray | None = None  #: (n_h,) m rad, analytic
+    #: (n_h,) m rad: the published one where measured (method ``radar``); None: the analytic
+    #: one scaled to the published stds (:func:`.predictions.published_heave_pitch_cov`)
+    measured_pitch_heave_cov: np.ndarray | None = None
     #: method ``radar``: how far ahead the radar part is trusted (s; 0: probe path only)
     trust_horizon_s: float | None = None
     analytic_error: MotionCovariance | None = None  #: of the values (pitch without the term)

@@ -37,6 +37,26 @@ def valid_prediction(tk: float, d: Derived, traj: np.ndarray, std: np.ndarray,
     return pred
 
 
+def published_heave_pitch_cov(pred: Prediction) -> np.ndarray:
+    """The heave-pitch error covariance of ``pred``'s published stds (m rad): the measured
+    one if the method has it, else the analytic one scaled by sqrt(published / analytic) of
+    each motion whose published variance is the smaller (the correlation coefficient kept;
+    a larger one is excess error taken as independent of the other motion's)."""
+    if pred.measured_pitch_heave_cov is not None:
+        return pred.measured_pitch_heave_cov
+    n = pred.horizons_s.size
+    cov = pred.pitch_heave_cov if pred.pitch_heave_cov is not None else np.full(n, np.nan)
+    a = pred.analytic_error
+    if a is not None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratios = (pred.trajectory_std_rad**2 / a.pitch_var,
+                      pred.heave_trajectory_std_m**2 / a.heave_var)
+        for rt in ratios:
+            shrunk = rt < 1.0 - 1e-9  # (the published std of an analytic one rounds to it)
+            cov = np.where(shrunk, cov * np.sqrt(np.clip(rt, 0.0, 1.0)), cov)
+    return cov
+
+
 def warm_prediction(plan: Plan, warm, buffer, residuals, counters: dict, tk: float, k: int,
                     m: int) -> Prediction:
     """Kernel on the newest m samples, the rest of K in the std (warm_start.py); pitch

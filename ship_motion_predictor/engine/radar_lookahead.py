@@ -11,16 +11,17 @@ on the engine's schedule (D grid steps later), so the node, replay and offline r
 
 The published trajectory per coarse horizon h (every 1 s, linear in between) is the
 minimum-variance blend  w_h radar + (1 - w_h) probe,  w_h from the EW error (co)variances of
-both against the measured pitch (:class:`Blend`), so it is never much worse than the probe
-path; its std is the blend's measured error std.  Without a fresh field (radar stopped,
-all shadowed, stale: :class:`ScanClock`) the probe path alone is published: no gap.
+both against the measured pitch, and heave (:mod:`.radar_blend`), so it is never much worse
+than the probe path; its std is the blend's measured error std.  Without a fresh field
+(radar stopped, all shadowed, stale: :class:`ScanClock`) the probe path alone is published:
+no gap.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -214,60 +215,6 @@ def run_radar_job(job: RadarJob) -> RadarResult:
     if radar.weight > 0:
         traj = forecast(grid, sol, job.track, job.tf, job.dt_s, job.n_leads, prior)
     return RadarResult(state, traj, used, empty)
-
-
-@dataclass
-class Blend:
-    """Per coarse horizon: EW sums of the probe path's error a, the radar's r, and a r, for
-    the minimum-variance weight w = (s_aa - s_ar) / (s_aa + s_rr - 2 s_ar) in [0, 1] (memory
-    ``memory_steps``), and the same sums over ``fast_steps`` for the blend's error std (as
-    ``adaptive``'s std: it follows the error as the field improves); the std is taken about
-    the errors' mean over that memory (the measured pitch's slow bias is in every error)."""
-
-    n_c: int
-    memory_steps: float
-    min_samples: int
-    fast_steps: float = 600.0
-    min_gain: float = 0.1  #: least share of the probe path's error variance the blend cuts
-    sums: np.ndarray = field(init=False)  #: (2 memories, 6: aa, rr, ar, weight, a, r; n_c)
-    count: np.ndarray = field(init=False)
-
-    def __post_init__(self):
-        self.sums = np.zeros((2, 6, self.n_c))
-        self.count = np.zeros(self.n_c, np.int64)
-        self._lam = np.array([math.exp(-1.0 / self.memory_steps),
-                              math.exp(-1.0 / self.fast_steps)])
-
-    def add(self, c: int, ea: float, er: float) -> None:
-        s = self.sums[:, :, c]
-        s *= self._lam[:, None]
-        s += np.array([ea * ea, er * er, ea * er, 1.0, ea, er])[None, :]
-        self.count[c] += 1
-
-    def weights(self, prior_w: np.ndarray,
-                noise_var: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """(w per coarse horizon, the blend's error std, NaN where not yet measured);
-        ``noise_var``: the measured pitch's own white-noise variance, in every measured
-        squared error and taken out of the std (the weights do not depend on it)."""
-        ok = self.count >= self.min_samples
-        w = prior_w.copy()
-        std = np.full(self.n_c, np.nan)
-        if ok.any():
-            slow, fast = self.sums[0][:, ok], self.sums[1][:, ok]
-            aa, rr, ar = slow[:3] / np.maximum(slow[3], 1e-12)
-            den = aa + rr - 2 * ar
-            wo = np.clip(np.where(den > 0, (aa - ar) / np.where(den > 0, den, 1), 0.0), 0, 1)
-            # a blend that does not cut the probe path's measured error variance by
-            # ``min_gain`` is noise in the weight (the measured pitch's own error is in every
-            # squared error): the probe path alone
-            e2 = (1 - wo)**2 * aa + wo**2 * rr + 2 * wo * (1 - wo) * ar
-            wo = np.where(e2 <= (1.0 - self.min_gain) * aa, wo, 0.0)
-            w[ok] = wo
-            aa, rr, ar, _, ma, mr = fast / np.maximum(fast[3], 1e-12)
-            e2 = (1 - wo)**2 * aa + wo**2 * rr + 2 * wo * (1 - wo) * ar
-            e2 = np.maximum(e2 - ((1 - wo) * ma + wo * mr)**2, 0.0)
-            std[ok] = np.sqrt(np.maximum(e2 - noise_var, 0.25 * e2))
-        return w, std
 
 
 class ScanQueue:

@@ -15,10 +15,11 @@ import numpy as np
 
 from ..radar_cloud import RadarScan
 from .config import Prediction
+from .predictions import published_heave_pitch_cov
+from .radar_blend import Blend, BlendWeights, CrossBlend
 from .radar_forecast import RadarTrajectory, Track
 from .radar_lookahead import (
     RADAR_COUNTERS,
-    Blend,
     PoseRing,
     RadarJob,
     RadarResult,
@@ -67,15 +68,22 @@ class RadarMethod:
         self.last_probe_k: int | None = None
         self.step_c = max(1, int(round(s.horizon_step_s / dt)))
         self.coarse = np.arange(0, n_h, self.step_c)
-        self.blend = Blend(self.coarse.size, s.blend_memory_s / dt, s.blend_min_samples,
-                           s.blend_std_memory_s / dt)
+        n_c, fast = self.coarse.size, s.blend_std_memory_s / dt
+        self.blend = Blend(n_c, s.blend_memory_s / dt, s.blend_min_samples, fast)
+        self.heave_blend = Blend(n_c, s.blend_memory_s / dt, s.blend_min_samples, fast)
+        self.cross = CrossBlend(n_c, fast, s.blend_min_samples)
         n_keep = n_h + int(round(s.pitch_lag_s / dt)) + 2
         self._kept_k = np.full(n_keep, -1, np.int64)
-        self._kept = np.full((n_keep, 2, self.coarse.size), np.nan)  # probe, radar
+        #: (probe, radar) x (pitch, heave) per coarse horizon of each grid instant kept
+        self._kept = np.full((n_keep, 2, 2, n_c), np.nan)
+        #: the scored errors of each instant, for the pitch-heave pairs (motion, probe/radar)
+        self._err_k = np.full((n_keep, 2), -1, np.int64)
+        self._err = np.full((n_keep, 2, 2, n_c), np.nan)
         self._pitch: list = []
         self._heave: list = []
         self._last_pitch: list = []
         self._noise_sums = (0.0, 0.0)
+        self._heave_noise = (0.0, 0.0)
         self._noise_lam = math.exp(-dt / s.blend_memory_s)
         self.last_scan_s = math.nan
         self.last_coverage = 0.0
@@ -118,6 +126,12 @@ class RadarMethod:
     def pitch_noise_var(self) -> float:
         """The measured pitch's white-noise variance (rad^2), EW over the blend's memory."""
         s, w = self._noise_sums
+        return s / w if w > 0 else 0.0
+
+    @property
+    def heave_noise_var(self) -> float:
+        """The measured heave's stated error variance (m^2), EW over the blend's memory."""
+        s, w = self._heave_noise
         return s / w if w > 0 else 0.0
 
     # ----------------------------------------------------------------- per step
@@ -233,31 +247,40 @@ class RadarMethod:
             return None
         return tr.window(tk - self.t0, self.n_h)
 
-    def _keep(self, k: int, probe_c: np.ndarray, radar_c: np.ndarray | None) -> None:
+    def _keep(self, k: int, probe_c: np.ndarray, radar_c) -> None:
+        """The coarse (pitch, heave) of the probe path and of the radar (None: no field)."""
         i = k % self._kept_k.size
         self._kept_k[i] = k
         self._kept[i, 0] = probe_c
         self._kept[i, 1] = radar_c if radar_c is not None else np.nan
 
     def _score(self, k: int) -> None:
-        """Fold the measured pitch of instants <= k - lag into the blend statistics."""
+        """Fold the measured pitch and heave of instants <= k - lag into the blends."""
         lag = int(round(self.settings.pitch_lag_s / self.dt))
-        keep = []
-        for g, y in self._pitch:
-            if g > k - lag:
-                keep.append((g, y))
-                continue
-            self._noise(g, y)
-            for c, h in enumerate(self.coarse):
-                kk = g - int(h)
-                i = kk % self._kept_k.size
-                if self._kept_k[i] != kk:
-                    continue
-                a, r = self._kept[i, 0, c], self._kept[i, 1, c]
-                if np.isfinite(a) and np.isfinite(r):
-                    self.blend.add(c, a - y, r - y)
-        self._pitch = keep
+        due = [(0, g, y, 0.0) for g, y in self._pitch if g <= k - lag] + \
+            [(1, g, z, r) for g, z, r in self._heave if g <= k - lag]
+        self._pitch = [x for x in self._pitch if x[0] > k - lag]
         self._heave = [x for x in self._heave if x[0] > k - lag]
+        n = self._kept_k.size
+        for m, g, y, r in due:
+            if m == 0:
+                self._noise(g, y)
+            else:
+                lam = self._noise_lam
+                self._heave_noise = (lam * self._heave_noise[0] + r,
+                                     lam * self._heave_noise[1] + 1.0)
+            kk = g - self.coarse
+            i = kk % n
+            e = self._kept[i, :, m, np.arange(self.coarse.size)].T - y  # (probe/radar, n_c)
+            c = np.flatnonzero((self._kept_k[i] == kk) & np.isfinite(e).all(axis=0))
+            (self.blend if m == 0 else self.heave_blend).add(c, e[0, c], e[1, c])
+            j = g % n  # the pair: the other motion's errors of the same instant, if scored
+            self._err_k[j, m], self._err[j, m] = g, np.nan
+            self._err[j, m][:, c] = e[:, c]
+            if self._err_k[j, 1 - m] == g:
+                pe, he = self._err[j]
+                both = np.flatnonzero(np.isfinite(pe).all(axis=0) & np.isfinite(he).all(axis=0))
+                self.cross.add(both, pe[:, both], he[:, both])
 
     def _blend(self, k: int, tk: float, pred: Prediction) -> Prediction:
         win = None if self.clock.down(tk) else self._radar_window(tk)
@@ -269,12 +292,17 @@ class RadarMethod:
             self.active, self.trust_s = False, 0.0
             return replace(pred, method="radar", trust_horizon_s=0.0)
         rp, rp_std, rz, rz_std, rcov = win
-        self._keep(k, probe_c, rp[self.coarse])
+        heave = pred.heave_trajectory_m is not None
+        if heave:
+            probe_c = np.stack([probe_c, pred.heave_trajectory_m[self.coarse]])
+        self._keep(k, probe_c, np.stack([rp[self.coarse], rz[self.coarse]]) if heave
+                   else rp[self.coarse])
         # prior weight (before the errors are measured): inverse variances of the stated stds
         sa = np.maximum(pred.trajectory_std_rad[self.coarse], 1e-9)
         sr = np.maximum(rp_std[self.coarse], 1e-9)
         prior_w = sa**2 / (sa**2 + sr**2)
-        w_c, std_c = self.blend.weights(prior_w, self.pitch_noise_var)
+        bw = self.blend.weights(prior_w, self.pitch_noise_var)
+        w_c, std_c = bw.w, bw.std
         near = self.coarse * self.dt <= self.settings.probe_only_s + 1e-9
         w_c[near] = 0.0  # the probe path as it is: the radar adds nothing there
         h = np.arange(self.n_h)
@@ -289,22 +317,50 @@ class RadarMethod:
         out = replace(pred, method="radar", trajectory_rad=traj, trajectory_std_rad=std)
         hi = int(round(pred.horizon_s / self.dt))
         out.pitch_rad, out.pitch_std_rad = float(traj[hi]), float(std[hi])
-        if pred.heave_trajectory_m is not None:
-            za, za_std = pred.heave_trajectory_m, pred.heave_trajectory_std_m
-            # heave is not measured: its blend follows pitch's, the radar std scaled as pitch's
-            scale = np.interp(h, self.coarse, np.where(np.isfinite(std_c), std_c, sr) /
-                              np.maximum(np.sqrt((1 - w_c)**2 * sa**2 + w_c**2 * sr**2), 1e-12))
-            z = (1 - w) * za + w * rz
-            zs = np.sqrt((1 - w)**2 * za_std**2 + w**2 * rz_std**2) * np.maximum(scale, 1.0)
-            zs[fine_near] = za_std[fine_near]
-            out.heave_trajectory_m, out.heave_trajectory_std_m = z, zs
-            out.heave_m, out.heave_std_m = float(z[hi]), float(zs[hi])
+        if heave:
+            self._blend_heave(out, pred, bw, w_c, sa, sr, rz, rz_std, near)
         tr = self.trajectory
         self.trust_s = max(0.0, tr.trust_lead_s - ((tk - self.t0) - tr.t_s))
         out.trust_horizon_s = self.trust_s
         self.active = True
         self.counters["radar_predictions"] += 1
         return out
+
+    def _blend_heave(self, out: Prediction, pred: Prediction, bw: BlendWeights, w_c, sa, sr,
+                     rz, rz_std, near) -> None:
+        """Heave blended with its own measured weight and std where the heave is measured;
+        elsewhere with pitch's weight and the radar std scaled as pitch's.  The heave-pitch
+        error covariance: the measured one where both are, else the probe path's rule."""
+        za, za_std = pred.heave_trajectory_m, pred.heave_trajectory_std_m
+        c, h = self.coarse, np.arange(self.n_h)
+        sza, szr = np.maximum(za_std[c], 1e-9), np.maximum(rz_std[c], 1e-9)
+        zw = self.heave_blend.weights(sza**2 / (sza**2 + szr**2), self.heave_noise_var)
+        zw.w[~zw.measured] = w_c[~zw.measured]
+        zw.w[near] = 0.0
+        scale = np.where(np.isfinite(bw.std), bw.std, sr) / \
+            np.maximum(np.sqrt((1 - w_c)**2 * sa**2 + w_c**2 * sr**2), 1e-12)
+        stated = (1 - zw.w)**2 * sza**2 + zw.w**2 * szr**2
+        # the measured heave's own error is of the order of the radar's: what it cannot
+        # resolve (the excess below the stated) keeps the stated std
+        zs_c = np.where(zw.measured, np.sqrt(np.maximum(np.nan_to_num(zw.excess_var), stated)),
+                        np.sqrt(stated) * np.maximum(scale, 1.0))
+        wz = np.interp(h, c, zw.w)
+        z = (1 - wz) * za + wz * rz
+        zs = np.interp(h, c, zs_c)
+        fine_near = h * self.dt <= self.settings.probe_only_s + 1e-9
+        zs[fine_near] = za_std[fine_near]
+        out.heave_trajectory_m, out.heave_trajectory_std_m = z, zs
+        hi = int(round(pred.horizon_s / self.dt))
+        out.heave_m, out.heave_std_m = float(z[hi]), float(zs[hi])
+        cov_c = self.cross.covariance(bw, zw)  # (bw.w is 0 near, as published)
+        cov_c[near] = np.nan
+        if np.isfinite(cov_c).any():
+            # as a correlation of the published stds, |rho| <= 0.99 (means and noises out)
+            sd = out.trajectory_std_rad * zs
+            rho = np.clip(np.nan_to_num(cov_c) / np.maximum(sd[c], 1e-300), -0.99, 0.99)
+            known = np.interp(h, c, np.isfinite(cov_c).astype(float)) > 1.0 - 1e-9
+            out.measured_pitch_heave_cov = np.where(known, np.interp(h, c, rho) * sd,
+                                                    published_heave_pitch_cov(out))
 
     def status(self, tk: float) -> RadarStatus:
         g = self.state.gain.value if self.state is not None else None
