@@ -2,6 +2,7 @@
 
     python benchmarks/latency.py [--quick] [--docs] [--duration-s 60] [--method adaptive]
                                  [--no-imu] [--no-deck] [--json]
+    python benchmarks/latency.py --method radar --duration-s 120
 
 (from the repository root, with the package installed in the interpreter's environment).
 
@@ -10,11 +11,14 @@ rclpy node that turns each /wave_height PointStamped into a PoseWithCovarianceSt
 /relay/predicted_pitch with stamp + horizon, nothing else) and this process, which publishes
 /wave_height (reliable, grid-aligned stamps, a simulated SS6 record) and, just before each
 sample, the ship IMU's measured pitch of the same instant on /ship/imu (what ``adaptive`` learns
-from; ``--no-imu``: none), and subscribes both outputs.  The predictor publishes its deck
+from; ``--no-imu``: none), with ``--method radar`` the simulated wave radar's scans of the same
+sea on /wave_radar/elevation (each at the end of its sweep, as the simulator publishes them),
+and subscribes both outputs.  The predictor publishes its deck
 outputs (/deck_motion_trajectory, /landing_window) unless ``--no-deck``.  Both nodes receive
 the same /wave_height publications.  Latency = receipt of the output whose stamp is (input
 stamp + horizon) minus the publish instant of that input, both on this process's monotonic
-clock.  The predictor's first ``tau_e`` + 10 s of data are sent fast
+clock.  The stamps are the wall clock's (the radar's scans are checked against it).  The
+predictor's first ``tau_e`` + 10 s of data are sent fast
 (it needs them before its predictions are valid), then ``--duration-s`` at ``--rate-hz``
 real time, over which latency and CPU (utime + stime from /proc/<pid>/stat) are measured.
 
@@ -38,6 +42,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +52,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 HORIZON_S = 6.0
-T0 = 1_767_225_600.0
 
 
 def _stamp(msg_stamp, t_s: float) -> None:
@@ -116,10 +120,12 @@ def bench(args) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import Imu
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import Imu, PointCloud2
 
+    from ship_motion_predictor.bags.radar_scans import RADAR_ELEVATION, encode_scan
     from ship_motion_predictor.sim.simulator import SeaTrial, TrialConfig
+    from ship_motion_predictor.sim.wave_radar import WaveRadar
 
     exe = Path(sys.prefix) / "lib" / "ship_motion_predictor" / "predictor"
     logs = open(os.devnull, "w") if not args.verbose else None
@@ -135,6 +141,7 @@ def bench(args) -> dict:
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(PointStamped, "/wave_height", qos)
     pub_imu = node.create_publisher(Imu, "/ship/imu", qos)
+    pub_radar = node.create_publisher(PointCloud2, RADAR_ELEVATION, qos_profile_sensor_data)
     sent: dict[int, int] = {}
     got = {"pred": {}, "relay": {}}
 
@@ -179,6 +186,15 @@ def bench(args) -> dict:
         n_meas = int(args.duration_s / dt)
         sea = SeaTrial(TrialConfig(seed=11))
         rec = sea.sample(np.arange(n_warm + n_meas) * dt)
+        scans = []  # (trial time of the sweep's end, CDR bytes)
+        radar = WaveRadar(sea) if args.method == "radar" else None
+        raw = [radar.scan(n).scan for n in range(radar.scan_count((n_warm + n_meas) * dt))] \
+            if radar is not None else []
+        t0 = round(time.time() + 1.5 - n_warm * dt, 1)  # the measured part on the wall clock
+        for n, scan in enumerate(raw):  # stamped on the same time line as the samples
+            stamp_ns = int(round((t0 + radar.stamp_s(n)) * 1e9))
+            scans.append((radar.stamp_s(n) + radar.sweep_s,
+                          encode_scan(replace(scan, stamp_ns=stamp_ns))))
         eta, quat = rec["eta_probe"], rec["imu_orientation"]
         msg = PointStamped()
         msg.header.frame_id = "wave_probe"
@@ -192,9 +208,14 @@ def bench(args) -> dict:
                 o.x, o.y, o.z, o.w = (float(v) for v in quat[k])
                 pub_imu.publish(imu)
 
-        for k in range(n_warm):  # fill the predictor's buffer fast
-            _stamp(msg.header.stamp, T0 + k * dt)
-            send_imu(k, T0 + k * dt)
+        def send_scans(k):
+            while scans and scans[0][0] <= k * dt + 1e-9:
+                pub_radar.publish(scans.pop(0)[1])
+
+        for k in range(n_warm):  # fill the predictor's buffer fast (these scans are stale)
+            _stamp(msg.header.stamp, t0 + k * dt)
+            send_imu(k, t0 + k * dt)
+            send_scans(k)
             msg.point.z = float(eta[k])
             pub.publish(msg)
             time.sleep(0.005)
@@ -210,8 +231,9 @@ def bench(args) -> dict:
                 if rest <= 0:
                     break
                 time.sleep(min(rest, 0.01))
-            t = T0 + k * dt
+            t = t0 + k * dt
             send_imu(k, t)
+            send_scans(k)
             _stamp(msg.header.stamp, t)
             msg.point.z = float(eta[k])
             key = int(round((t + HORIZON_S) * 1e4))
@@ -262,6 +284,12 @@ def bench(args) -> dict:
         last = diag["periods"][-1]
         res["background"] = {k: int(last.get(k, -1)) for k in
                              ("background_jobs", "background_waits", "wave_model_refits")}
+        if args.method == "radar":
+            res["radar"] = {"active_share": float(np.mean([d.get("radar_active") == "True"
+                                                           for d in periods])),
+                            "scans_used": int(last.get("radar_scans_used", -1)),
+                            "scans_accepted": int(last.get("radar_scans_accepted", -1)),
+                            "trust_horizon_s": float(last.get("radar_trust_horizon_s", "nan"))}
     res["goal_met"] = bool(res["added_p99_ms"] < 1.0 and res["predictor_cpu_percent"] < 5.0)
     return res
 
@@ -279,7 +307,8 @@ def main(argv=None) -> int:
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--duration-s", type=float, default=60.0)
     ap.add_argument("--rate-hz", type=float, default=10.0)
-    ap.add_argument("--method", choices=["adaptive", "kernel", "hybrid"], default="adaptive")
+    ap.add_argument("--method", choices=["adaptive", "kernel", "hybrid", "radar"],
+                    default="adaptive")
     ap.add_argument("--no-trajectory", dest="trajectory", action="store_false",
                     help="predictor without predicted_pitch_trajectory")
     ap.add_argument("--no-imu", dest="imu", action="store_false",
@@ -322,6 +351,11 @@ def main(argv=None) -> int:
                      f"{c['max']:.3f} ms over {c['periods']} s; background jobs "
                      f"{b['background_jobs']} (waits {b['background_waits']}), refits "
                      f"{b['wave_model_refits']}")
+    if "radar" in res:
+        rd = res["radar"]
+        lines.append(f"- radar: {rd['scans_accepted']} scans accepted, {rd['scans_used']} "
+                     f"used, blended in {100 * rd['active_share']:.0f} % of the measured "
+                     f"seconds, trust horizon at the end {rd['trust_horizon_s']:.1f} s")
     page.text("\n".join(lines))
     page.finish()
     return 0

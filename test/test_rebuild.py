@@ -12,6 +12,8 @@ from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.rebuild import EngineRebuilder, LogMark, RawInputLog
 from ship_motion_predictor.engine.replay import RawHistory, replay
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine
+from ship_motion_predictor.sim.simulator import TrialConfig, simulate
+from ship_motion_predictor.sim.wave_radar import WaveRadar
 
 T0 = 1_767_225_600.0
 
@@ -133,3 +135,59 @@ def test_log_keeps_the_measured_heave_with_the_pitch():
     mark2, hist2 = log.snapshot(2.0, with_pitch=False)
     assert mark2.heave is None and list(hist2.heave_t) == []
     assert list(log.since(mark2).heave_t) == []
+
+
+def test_rebuilt_radar_engine_starts_from_the_logged_scans():
+    """Method radar: the log keeps the scans its field can use, so an engine rebuilt for a
+    new horizon blends the radar in from its install, not a field rebuilt from scratch."""
+    cfg = TrialConfig(duration_s=260.0, seed=3, noise_m=0.05)
+    tr = simulate(cfg)
+    radar = WaveRadar(tr.sea)
+    scans = [s.scan for s in radar.scans(cfg.duration_s)]
+    arrival = [s.stamp_ns * 1e-9 + radar.sweep_s for s in scans]
+    t = cfg.start_stamp_ns * 1e-9 + tr.t_s
+    setup = EngineSetup(transfer_function=tr.sea.tf, speed_m_s=cfg.speed_m_s,
+                        probe_x_m=tr.sea.probe_x_m,
+                        config=StreamingConfig(method="radar", max_horizon_s=20.0))
+    runner = SynchronousRunner()
+    failures = []
+
+    current = make_engine(setup, runner)
+    logs = (RawInputLog(), RawInputLog())  # with the scans, without
+    for log in logs:
+        log.keep_for(current)
+    j = 0
+    for i in range(2200):
+        current.push(t[i], tr["eta_probe"][i])
+        current.push_pitch(t[i], tr["imu_pitch"][i])
+        for log in logs:
+            log.add_wave(t[i], tr["eta_probe"][i])
+            log.add_pitch(t[i], tr["imu_pitch"][i])
+        while j < len(scans) and arrival[j] <= t[i]:
+            current.push_radar(scans[j])
+            logs[0].add_scan(scans[j])
+            j += 1
+    assert logs[0].scan_keep_s == pytest.approx(current.radar.poses.n * current.dt)
+
+    def rebuilt(log):
+        rebuilder = EngineRebuilder(log, lambda tag, reason: failures.append(reason))
+        rebuilder.request(replace(setup, config=replace(setup.config, horizon_s=9.0)),
+                          with_pitch=True, tag="horizon 9 s")
+        _wait(lambda: rebuilder.ready is not None or failures)
+        built = rebuilder.install(current, runner)
+        rebuilder.stop()
+        eng, k, trust = built.engine, j, []
+        for i in range(2200, 2300):
+            for p in eng.push(t[i], tr["eta_probe"][i]):
+                trust.append(p.trust_horizon_s)
+            eng.push_pitch(t[i], tr["imu_pitch"][i])
+            while k < len(scans) and arrival[k] <= t[i]:
+                eng.push_radar(scans[k])
+                k += 1
+        return eng, np.array(trust)
+
+    eng, trust = rebuilt(logs[0])
+    assert not failures and eng.config.horizon_s == 9.0
+    assert eng.radar.state.scans > 40 and np.all(trust > 10.0)  # (scans in its field)
+    eng0, trust0 = rebuilt(logs[1])  # without the scans: the field starts afresh
+    assert np.all(trust0[:10] == 0.0) and eng0.radar.state.scans < 10

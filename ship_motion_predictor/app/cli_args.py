@@ -167,7 +167,8 @@ def parser() -> argparse.ArgumentParser:
             _add_ship(p)
             _add_conditions(p, defaults=False)
             p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
-                           help="kernel, hybrid or adaptive (default %(default)s)")
+                           help="kernel, hybrid, adaptive or radar (with the bag's "
+                                "/wave_radar/elevation; default %(default)s)")
             p.add_argument("--horizons", type=_floats, default=_floats(DEFAULT_HORIZONS),
                            help="comma-separated horizons, s")
             p.add_argument("--plot", metavar="FILE.png")

@@ -33,6 +33,7 @@ class LogMark:
     speed: int = -1
     yaw: int = -1
     heave: int | None = -1  #: None: the heave was not taken (it goes with the pitch)
+    scan: int = -1
 
 
 class _Stream:
@@ -58,18 +59,24 @@ class _Stream:
 
 class RawInputLog:
     """Thread-safe log of the raw input of the last ``keep_s`` (arrival order): wave, pitch,
-    the ship's speed and yaw, the measured heave ((z, error variance) values)."""
+    the ship's speed and yaw, the measured heave ((z, error variance) values), and the radar
+    scans of the last ``scan_keep_s`` (by the newest wave stamp at their arrival)."""
 
     def __init__(self, keep_s: float = 300.0):
         self.keep_s = keep_s
+        self.scan_keep_s = 0.0
         self._lock = threading.Lock()
         self._waves, self._pitch = _Stream(), _Stream()
         self._speed, self._yaw = _Stream(), _Stream()
-        self._heave = _Stream()
+        self._heave, self._scans = _Stream(), _Stream()
 
     def keep_for(self, engine: StreamingPredictor) -> None:
-        """Keep what an engine replacing ``engine`` would be warmed with."""
+        """Keep what an engine replacing ``engine`` would be warmed with (the scans its
+        radar field can still use: its pose history)."""
         self.keep_s = engine.capacity * engine.dt + KEEP_MARGIN_S
+        radar = engine.radar
+        self.scan_keep_s = 0.0 if radar is None else min(radar.poses.n * engine.dt,
+                                                         self.keep_s)
 
     def _add(self, stream: _Stream, t: float, value: float) -> None:
         with self._lock:
@@ -90,12 +97,18 @@ class RawInputLog:
     def add_heave(self, t: float, heave_m: float, error_var_m2: float) -> None:
         self._add(self._heave, t, (heave_m, error_var_m2))
 
+    def add_scan(self, scan) -> None:
+        """A radar scan given to the engine, after the newest wave sample."""
+        with self._lock:
+            t = self._waves.log[-1][1] if self._waves.log else -math.inf
+            self._scans.add(t, scan, self.scan_keep_s)
+
     def snapshot(self, seconds: float, with_pitch: bool) -> tuple[LogMark, RawHistory]:
         """The samples of the last ``seconds`` before the newest wave sample."""
         with self._lock:
             mark = LogMark(self._waves.n - 1, (self._pitch.n - 1) if with_pitch else None,
                            self._speed.n - 1, self._yaw.n - 1,
-                           (self._heave.n - 1) if with_pitch else None)
+                           (self._heave.n - 1) if with_pitch else None, self._scans.n - 1)
             if not self._waves.log:
                 return mark, RawHistory([], [])
             since = self._waves.log[-1][1] - seconds
@@ -103,7 +116,8 @@ class RawInputLog:
             heave = self._heave.after(since) if with_pitch else []
             return mark, RawHistory.from_pairs(self._waves.after(since), pitch,
                                                self._speed.after(since),
-                                               self._yaw.after(since), heave)
+                                               self._yaw.after(since), heave,
+                                               self._scans.after(since))
 
     def since(self, mark: LogMark) -> RawHistory:
         """The samples that came after ``mark`` (pitch only if the mark took it)."""
@@ -112,7 +126,8 @@ class RawInputLog:
                                          self._pitch.since(mark.pitch),
                                          self._speed.since(mark.speed),
                                          self._yaw.since(mark.yaw),
-                                         self._heave.since(mark.heave))
+                                         self._heave.since(mark.heave),
+                                         self._scans.since(mark.scan))
 
 
 @dataclass

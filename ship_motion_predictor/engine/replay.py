@@ -37,12 +37,13 @@ class RawHistory:
     heave_var_m2: Sequence[float] = ()
 
     @classmethod
-    def from_pairs(cls, waves, pitch=(), speed=(), yaw=(), heave=()) -> RawHistory:
+    def from_pairs(cls, waves, pitch=(), speed=(), yaw=(), heave=(), scans=()) -> RawHistory:
         """From [(stamp, eta), ...], [(stamp, pitch), ...], [(stamp, V), ...],
-        [(stamp, yaw), ...] and [(stamp, (z, error variance)), ...]."""
+        [(stamp, yaw), ...], [(stamp, (z, error variance)), ...] and [(arrival, scan)]."""
         def split(pairs):
             return [t for t, _ in pairs], [v for _, v in pairs]
         return cls(*split(waves), *split(pitch), *split(speed), *split(yaw),
+                   radar_scans=[v for _, v in scans], radar_arrival_s=[t for t, _ in scans],
                    heave_t=[t for t, _ in heave], heave_m=[v[0] for _, v in heave],
                    heave_var_m2=[v[1] for _, v in heave])
 

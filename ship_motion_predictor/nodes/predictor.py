@@ -229,6 +229,7 @@ class PredictorNode(NodeBase):
         self.errors.set("radar", None if scan is not None else self.radar_checks.last_reason)
         if scan is not None:
             self.engine.push_radar(scan)
+            self.input_log.add_scan(scan)  # a rebuilt engine's field starts from them
 
     # ---------------------------------------------------------- diagnostics
     def _diagnostics(self) -> None:

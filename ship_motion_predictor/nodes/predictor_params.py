@@ -135,7 +135,7 @@ class PredictorSettings:
 
     horizon_s: float  #: T
     max_horizon_s: float  #: T_max
-    method: str  #: kernel, hybrid or adaptive
+    method: str  #: kernel, hybrid, adaptive or radar
     kernel_length_s: float  #: tau_e
     min_history_s: float  #: 0: predictions only with tau_e buffered
     rate_hz: float  #: grid rate
