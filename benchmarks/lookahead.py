@@ -11,6 +11,8 @@ specific force, double-integrated, once settled) and the scans as a bag would de
 (at the end of each sweep).  Per case and method: the relative rms pitch error at 0-60 s
 (mean over the seeds), the share inside 1 and 2 stated sigma, the estimated radar gain, and
 the wall time of the whole run (the engine in this process, synchronous background jobs).
+The case "s=10 true heave" (radar only) measures the heave as it is (a perfect motion
+reference unit): the reference that shows what the MRU 5's own error costs the heave std.
 
 Landing windows (``--windows``; long-crested and s = 10): the calls of ``evaluate --windows``
 at k = 2 and by the probability rule, scored against the true deck motion (pitch, heave, ramp
@@ -68,7 +70,9 @@ CASES = {
     "bow 45": ({"heading_rad": math.radians(45.0)}, {}, None),
     "gain 0.8": ({}, {"gain": 0.8}, None),
     "gain 1.2": ({}, {"gain": 1.2}, None),
+    "s=10 true heave": ({"spreading_s": 10.0}, {}, None),
 }
+TRUE_HEAVE_CASES = ("s=10 true heave",)  #: the measured heave is the true heave (radar only)
 WINDOW_CASES = ("long-crested", "s=10")
 #: name -> the window settings compared (k = 2 is today's rule)
 RULES = {"k=2": WindowSettings(), "P>=0.9": WindowSettings(probability_required=0.9),
@@ -85,6 +89,8 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     t = cfg.start_stamp_ns * 1e-9 + trial.t_s
     heave_t, heave_m, heave_var = settled_heave(t, trial["imu_orientation"],
                                                 trial["imu_specific_force"])
+    if case in TRUE_HEAVE_CASES:
+        heave_m, heave_var = np.interp(heave_t, t, trial["heave"]), np.zeros(len(heave_t))
     scans, arrival = [], []
     if method == "radar":
         radar = WaveRadar(trial.sea, RadarConfig(**radar_changes))
@@ -239,7 +245,7 @@ def main(argv=None) -> int:
     out, wins = {}, {}
     todo = [(case, method, s, duration, 300.0, case in WINDOW_CASES and not a.no_windows)
             for case in a.cases.split(",") if case for method in a.methods.split(",")
-            for s in seeds]
+            for s in seeds if method == "radar" or case not in TRUE_HEAVE_CASES]
     if a.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(a.jobs) as pool:
             done = pool.starmap(run, todo)
