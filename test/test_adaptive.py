@@ -19,7 +19,7 @@ from ship_motion_predictor.engine.adaptive_regressors import (
     hat_basis,
     interpolation_rows,
     kernel_rows,
-    pitch_bank,
+    motion_bank,
 )
 from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.transfer_function import forrestal
@@ -77,7 +77,7 @@ def test_building_blocks():
     w = np.linspace(0.0, 3.0, 301)
     phi = hat_basis(w, [0.5, 1.0, 2.0])
     np.testing.assert_allclose(phi.sum(axis=0), 1.0)  # partition of unity, flat at the ends
-    G = pitch_bank([0.6, 0.9], 3.0, 120, DT)
+    G = motion_bank([0.6, 0.9], 3.0, 120, DT)
     np.testing.assert_allclose(G.sum(axis=1), 0.0, atol=1e-12)  # no DC: a bias never enters
     M = interpolation_rows(121, 10, cubic=True)
     h = np.arange(121) * DT

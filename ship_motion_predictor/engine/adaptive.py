@@ -1,4 +1,5 @@
-"""Adaptive correction of the hybrid pitch prediction, learnt online from the measured pitch.
+"""Adaptive correction of the hybrid pitch (or heave) prediction, learnt online from the
+measured pitch (or CG heave): one class for either motion, theta below.
 
 Per grid sample k and coarse horizon h_c (every ``horizon_step_s``, 0..T_max):
 
@@ -8,10 +9,12 @@ x_c = [r_c | z_theta | z_p], all known at k:
 
 * r_c,b (2B): the probe record and its Kalman forecast through the kernels of
   T(w_e) phi_b(w_e) and i T(w_e) phi_b(w_e) (B hat functions phi_b in w_e, a partition of
-  unity): a complex gain correction T (1 + sum_b c_b phi_b) of the transfer function, incl. the
-  non-causal part K(s < 0) on the forecast;
-* z_theta (2Q): the measured pitch theta_m(k - d_p - j), j < L, through zero-DC damped
-  cos/sin filters (so an IMU bias never enters); z_p (2Q): the prior nowcast p_0 alike.
+  unity, nodes relative to :func:`~.adaptive_regressors.reference_omega`): a complex gain
+  correction T (1 + sum_b c_b phi_b) of the transfer function, incl. the non-causal part
+  K(s < 0) on the forecast;
+* z_theta (2Q): the measured motion theta_m(k - d_p - j), j < L, through zero-DC damped
+  cos/sin filters (so an IMU bias or a slow heave drift never enters); z_p (2Q): the prior
+  nowcast p_0 alike.
 
 Honest in time: the target theta_m(g) is stored with the x_c of the prediction made at
 g - h_c at grid sample g + d_u; every ``solve_interval_s`` the targets stored since go to a
@@ -19,8 +22,9 @@ background job (:func:`~.adaptive_learning.learn`: forgetting least squares shru
 prior, outlier rejection, Huber weights, skill against the prior) whose result is installed
 ``solve_delay_s`` later, so live, replay and offline runs agree.  beta = 0 (the hybrid) at
 start; a_c = 1 only while horizon c's shadow error beats the prior's (else the fall-back).
-Std: the EW rms of the shadow errors against the measured pitch over ``skill_fast_s`` (60 s:
-it follows the error as the model improves).  The equations: docs/how_it_works.md.
+Std: the EW rms of the shadow errors against the measured motion over ``skill_fast_s`` (60 s:
+it follows the error as the model improves), less the measurement's stated error variance
+(heave), at least ``std_floor`` of it.  The equations: docs/how_it_works.md.
 """
 
 from __future__ import annotations
@@ -39,7 +43,8 @@ from .adaptive_regressors import (
     correction_kernels,
     interpolation_rows,
     kernel_rows,
-    pitch_bank,
+    motion_bank,
+    reference_omega,
 )
 from .status import AdaptiveHorizons, AdaptiveStatus
 
@@ -75,6 +80,8 @@ class AdaptiveConfig:
     frozen_s: float = 0.5  #: an exactly repeated pitch this long is a frozen IMU
     fill_s: float = 1.0  #: the nowcast stands in for at most this much bad pitch in a row
     pitch_limit_rad: float = math.radians(30.0)
+    heave_limit_m: float = 20.0  #: the heave correction's range check
+    std_floor: float = 0.5  #: the std, less the stated error variance, is >= this x the rms
 
 
 @dataclass
@@ -117,12 +124,15 @@ class AdaptiveCorrection:
     forecast (leads 1..n_fine) and the prior trajectory/std (the hybrid's).  ``runner``: any
     object with ``submit(fn, *args)`` returning a future (the engine's runners); None runs the
     learning job at once (its result is still installed ``solve_delay_s`` later).
+    ``motion``: "pitch" (rad, the kernel K_theta) or "heave" (m, K_z).
     """
 
     def __init__(self, kernel, dt: float, n_taps: int, n_h: int, n_fine: int,
-                 config: AdaptiveConfig | None = None, runner=None):
+                 config: AdaptiveConfig | None = None, runner=None, motion: str = "pitch"):
         self.config = c = config or AdaptiveConfig()
-        self.runner = runner
+        self.runner, self.motion = runner, motion
+        self.limit = c.heave_limit_m if motion == "heave" else c.pitch_limit_rad
+        self._r_w = self._r_sum = 0.0  # EW weight and sum of the stated error variance
         self.dt, self.n_taps, self.n_h, self.n_fine = float(dt), n_taps, n_h, n_fine
         step = max(1, min(int(round(c.horizon_step_s / dt)), n_h - 1 or 1))
         while (n_h - 1) % step:
@@ -156,8 +166,8 @@ class AdaptiveCorrection:
         past, fore = kernel_rows(correction_kernels(kernel, c.basis_nodes), self.h_c,
                                  self.n_taps, self.n_fine, n_nc, self.dt, c.past_block)
         W = np.concatenate([past, fore], axis=1).astype(np.float32)  # half the bytes
-        peak = float(kernel.omega_e[np.argmax(np.abs(kernel.transfer))])
-        G = pitch_bank(peak * np.asarray(c.bank_omegas), c.bank_tau_s, self.L, self.dt)
+        peak = reference_omega(kernel)
+        G = motion_bank(peak * np.asarray(c.bank_omegas), c.bank_tau_s, self.L, self.dt)
         return W, np.ascontiguousarray(G[:, ::-1]), past.shape[1]  # G on oldest-first
 
     def _set_kernel(self, kernel, matrices=None) -> None:
@@ -206,19 +216,23 @@ class AdaptiveCorrection:
         self._jobs.clear()
 
     # --------------------------------------------------------------- data path
-    def push_pitch(self, g: int, y: float) -> None:
-        """Measured pitch (rad, bow-down +) of grid instant ``g`` (increasing); checked for
-        range and a frozen IMU here, for spikes (against the published nowcast) when first
-        used.  An unusable sample or a short gap (<= ``fill_s``) is filled in by the nowcast
-        in the histories (never learnt from); a longer one falls back to the r-only model."""
+    def push_pitch(self, g: int, y: float, error_var: float = 0.0) -> None:
+        """Measured motion (pitch rad bow-down +, heave m up; ``error_var``: its stated error
+        variance) of grid instant ``g`` (increasing); checked for range and a frozen IMU here,
+        for spikes (against the published nowcast) when first used.  An unusable sample or a
+        short gap (<= ``fill_s``) is filled in by the nowcast in the histories (never learnt
+        from); a longer one falls back to the r-only model."""
         c = self.config
         self.counters["pitch_received"] += 1
         y = float(y)
+        if error_var > 0.0:
+            self._r_w = self._lam_nc * self._r_w + 1.0
+            self._r_sum = self._lam_nc * self._r_sum + float(error_var)
         ring = self._pitch
         if ring.newest != NO_INSTANT and ring.newest < g - 1 <= ring.newest + self._max_fill:
             for j in range(ring.newest + 1, g):  # a short gap: placeholders to fill in
                 ring.put(j, 0.0, False, pending=True)
-        ok = math.isfinite(y) and abs(y) <= c.pitch_limit_rad
+        ok = math.isfinite(y) and abs(y) <= self.limit
         self.counters["pitch_invalid"] += not ok
         self._frozen_run = self._frozen_run + 1 if ok and y == self._last_y else 0
         self._last_y = y
@@ -259,7 +273,11 @@ class AdaptiveCorrection:
         std = None
         if prior_std is not None and st.active.any():
             prior_std = np.asarray(prior_std, float)
-            ratio = np.where(st.active, st.rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
+            rms = st.rms
+            if self._r_w > 0.0:  # the measurement's own error is not the prediction's
+                r = self._r_sum / self._r_w
+                rms = np.sqrt(np.maximum(rms**2 - r, self.config.std_floor**2 * rms**2))
+            ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
         self._prior[s], self._corr[s], self._pub[s] = prior_traj[self.h_c], corr, pub

@@ -1,4 +1,4 @@
-"""Regressors of :mod:`.adaptive`: transfer-function basis kernels, pitch filters, horizon
+"""Regressors of :mod:`.adaptive`: transfer-function basis kernels, motion filters, horizon
 interpolation, and a grid-indexed ring buffer (pure numpy)."""
 
 from __future__ import annotations
@@ -18,10 +18,21 @@ def hat_basis(omega_e, nodes) -> np.ndarray:
     return np.array([np.interp(omega_e, nodes, eye[b]) for b in range(len(nodes))])
 
 
+def reference_omega(kernel) -> float:
+    """The frequency the basis and filters scale with (rad/s): the peak of |T| (pitch), of
+    |T| w_e^2 for heave (its |T| is 1 at long waves; the acceleration RAO peaks near the
+    ship's resonance, where pitch's |T| peaks too)."""
+    a = np.abs(kernel.transfer)
+    if getattr(kernel, "motion", "pitch") == "heave":
+        a = a * np.asarray(kernel.omega_e) ** 2
+    return float(kernel.omega_e[np.argmax(a)])
+
+
 def correction_kernels(kernel, nodes_rel):
     """K_b(t) for T phi_b and i T phi_b, b < B (``kernel`` a :class:`~..physics.kernel.
-    PitchKernel`): a callable t -> (n_t, 2B), Eq. (34) with the modulated transfer."""
-    peak = float(kernel.omega_e[np.argmax(np.abs(kernel.transfer))])
+    MotionKernel`; nodes relative to :func:`reference_omega`): a callable t -> (n_t, 2B),
+    Eq. (34) with the modulated transfer."""
+    peak = reference_omega(kernel)
     phi = hat_basis(kernel.omega_e, peak * np.asarray(nodes_rel, float))
     coef = kernel.weights * kernel.transfer / np.pi
     mod = np.stack([phi, 1j * phi], axis=1).reshape(-1, phi.shape[1])  # (2B, n_w)
@@ -60,7 +71,7 @@ def block_sums(window, n_blocks: int, block: int) -> np.ndarray:
     return out
 
 
-def pitch_bank(omegas, tau_s: float, n_lags: int, dt: float) -> np.ndarray:
+def motion_bank(omegas, tau_s: float, n_lags: int, dt: float) -> np.ndarray:
     """(2Q, L) zero-DC damped cos/sin filters on lags j = 0..L-1 (newest first)."""
     t = np.arange(n_lags) * dt
     rows = [np.exp(-t / tau_s) * f(w * t) for w in omegas for f in (np.cos, np.sin)]

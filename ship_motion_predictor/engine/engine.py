@@ -4,9 +4,10 @@ Per grid instant t the engine emits theta(t + h dt), h = 0..n_h-1 (rad, bow-down
 a heave kernel K_z the heave z(t + h dt) (m, up) from the same probe window and forecast:
 ``kernel`` applies Kaplan's truncated kernel, Eq. (39); ``hybrid`` adds the kernel part
 [0, T) applied to the Kalman wave forecast (Kaplan's last section); ``adaptive`` corrects the
-hybrid's pitch online from the measured pitch (:mod:`.adaptive`, its std from its own
-errors).  Each std is the analytic one (:func:`.plan.prediction_variance`) plus the model-error
-term learnt from the measured pitch, or heave (:mod:`.motion_residuals`); docs/how_it_works.md.
+hybrid's pitch online from the measured pitch, and its heave from the measured heave
+(:mod:`.adaptive_motions`, each std from its own errors).  Otherwise each std is the analytic
+one (:func:`.plan.prediction_variance`) plus the model-error term learnt from the measured
+pitch, or heave (:mod:`.motion_residuals`); docs/how_it_works.md.
 """
 
 from __future__ import annotations
@@ -19,13 +20,14 @@ import numpy as np
 from ..physics.kernel import shared_phasors
 from . import kernel_swap as ks
 from .adaptive import AdaptiveCorrection
+from .adaptive_motions import AdaptiveMotions
 from .background import BackgroundSchedule
 from .background_work import BackgroundWork, stats_lag
 from .config import COUNTER_NAMES, FORECAST_METHODS, REFILLING, VALID, Prediction, StreamingConfig
 from .grid_buffer import GridBuffer
 from .input_gate import CountedStamps, InputGate, PitchGate
 from .motion_residuals import MotionResiduals
-from .plan import Plan, RecordStatistics, build_plan, derive
+from .plan import RecordStatistics, build_plan, derive
 from .predictions import refilling_prediction, valid_prediction, warm_prediction
 from .radar_method import RadarMethod
 from .ship_conditions import COUNTERS as FOLLOW_COUNTERS
@@ -74,10 +76,11 @@ class StreamingPredictor:
         self.schedule = BackgroundSchedule(
             runner, max(1, int(round(c.background_delay_s / self.dt))), self.counters)
         self.residuals = MotionResiduals(c, self.n_h, self.counters, self._grid_pitch)
-        self.adaptive: AdaptiveCorrection | None = None
+        self.corrections = AdaptiveMotions(self.dt, self.n_taps, self.n_h,
+                                           self.forecaster.n_fine, c.adaptive, self.schedule.runner)
         with shared_phasors():  # K_theta, K_z and the adaptive kernels on one grid
             self._plan = build_plan(kernel, c, self.forecaster.n_fine, heave_kernel)
-            self._set_adaptive(self._plan)
+            self.corrections.set(self._plan)
         self.warm = WarmStart(c, self.n_taps, self.schedule.delay)
         self.work = BackgroundWork(self.schedule, self.forecaster, self.buffer, self.gate.spike,
                                    self.warm, stats_samples,
@@ -85,8 +88,7 @@ class StreamingPredictor:
                                    self._swap_kernels, lambda res: self.radar.install(res))
         self.radar = RadarMethod.of(c.radar, kernel, transfer_function, self.dt, self.n_h,
                                     self.counters, self.schedule) if radar_on else None
-        if self.radar is not None:  # the measured heave on the grid, for the radar's blend
-            self.residuals.heave.on_grid_pitch = self.radar.grid_heave
+        self.residuals.heave.on_grid_pitch = self._grid_heave
         self._grid_t = float("nan")
         self._restart()
 
@@ -96,28 +98,23 @@ class StreamingPredictor:
         self.work.new_stream()
         self.warm.reset()  # the warm start keeps its own statistics (background jobs)
         self._reset_forecaster()
-        if self.adaptive is not None:
-            self.adaptive.reset_stream()  # what it learnt stays
+        self.corrections.reset_stream()  # what they learnt stays
 
-    def _set_adaptive(self, plan: Plan, kernel_changed: bool = False) -> None:
-        """The correction for an ``adaptive`` plan: new, or kept (with ``ks.ADAPTIVE_CARRY`` of its
-        evidence for a new kernel); none for the other methods."""
-        if plan.method != "adaptive":
-            self.adaptive = None
-        elif self.adaptive is None:
-            if not hasattr(plan.kernel, "transfer"):
-                raise ValueError("method 'adaptive' needs a kernel from a transfer function")
-            self.adaptive = AdaptiveCorrection(plan.kernel, self.dt, self.n_taps, self.n_h,
-                                               self.forecaster.n_fine, self.config.adaptive,
-                                               self.schedule.runner)
-        elif kernel_changed:
-            self.adaptive.reconfigure(plan.kernel, ks.ADAPTIVE_CARRY)
+    @property
+    def adaptive(self) -> AdaptiveCorrection | None:
+        """The pitch correction of method ``adaptive`` (None for the others)."""
+        return self.corrections.pitch
 
     def _grid_pitch(self, k: int, pitch_rad: float, _error_var: float) -> None:
         if self.adaptive is not None:
             self.adaptive.push_pitch(k, pitch_rad)
         if self.radar is not None:
             self.radar.grid_pitch(k, pitch_rad)
+
+    def _grid_heave(self, k: int, heave_m: float, error_var_m2: float) -> None:
+        self.corrections.push_heave(k, heave_m, error_var_m2)
+        if self.radar is not None:  # for the radar's blend
+            self.radar.grid_heave(k, heave_m, error_var_m2)
 
     def _reset_forecaster(self) -> None:
         self.forecaster.reset()
@@ -192,8 +189,7 @@ class StreamingPredictor:
         ``kernel_runner``, default ``runner``)."""
         self.schedule.runner = runner
         self.kernel_runner = kernel_runner
-        if self.adaptive is not None:
-            self.adaptive.runner = runner
+        self.corrections.use_runner(runner)
 
     def continue_from(self, previous: StreamingPredictor) -> None:
         """Take over the counters of the engine this one replaces (one set over a node's
@@ -202,9 +198,8 @@ class StreamingPredictor:
         self.counters.clear()
         self.counters.update(previous.counters)
         self.counters["reconfigurations"] += 1
-        if self.adaptive is not None and previous.adaptive is not None:
-            same = np.array_equal(self._plan.w_rev, previous._plan.w_rev)
-            self.adaptive.adopt(previous.adaptive, 1.0 if same else ks.ADAPTIVE_CARRY)
+        same = np.array_equal(self._plan.w_rev, previous._plan.w_rev)
+        self.corrections.adopt(previous.corrections, 1.0 if same else ks.ADAPTIVE_CARRY)
 
     def reconfigure(self, kernel: Callable | None = None, horizon_s: float | None = None,
                     method: str | None = None, heave_kernel: Callable | None = None) -> None:
@@ -229,7 +224,7 @@ class StreamingPredictor:
             self.residuals.reset()  # earlier predictions no longer describe this predictor
         self.config = new_cfg
         self._plan, self.work.derived = plan, derived
-        self._set_adaptive(plan, kernel_changed=kernel is not None)
+        self.corrections.set(plan, kernel_changed=kernel is not None)
         if switching_on:
             self._reset_forecaster()
         self.counters["reconfigurations"] += 1
@@ -288,10 +283,10 @@ class StreamingPredictor:
 
     def _submit_kernels(self, cond, delay_s: float, built: ks.KernelSwap | None = None):
         """A kernel job for ``cond`` (or deriving ``built`` again), swapped ``delay_s`` on."""
-        work, adaptive = self.work, self.adaptive
+        work, corr = self.work, self.corrections
         job = ks.KernelJob(cond, self.kernels_for, self.config, self.forecaster.n_fine,
                            work.model_for(self._plan), work.stats,
-                           adaptive.kernel_matrices if adaptive is not None else None, built)
+                           corr.matrices if corr.pitch is not None else None, built)
         self.schedule.submit(job, work.epochs(), ks.run_kernel_job,
                              max(1, int(round(delay_s / self.dt))), self.kernel_runner)
 
@@ -304,8 +299,7 @@ class StreamingPredictor:
             return self._submit_kernels(res.conditions, self.config.background_delay_s, res)
         self._plan = plan = res.plan
         self.work.derived = res.derived
-        if self.adaptive is not None:
-            self.adaptive.reconfigure(plan.kernel, ks.SWAP_CARRY, res.adaptive)
+        self.corrections.swap(plan, ks.SWAP_CARRY, res.adaptive)
         self.residuals.discount(ks.RESIDUAL_CARRY)
         self.work.conditions_changed(int(round(ks.RECORD_AFTER_SWAP_S / self.dt)))
         self.follower.installed(res.conditions, self._grid_t)
@@ -392,9 +386,5 @@ class StreamingPredictor:
         if self.adaptive is None:
             return valid_prediction(tk, d, traj, res.keep(k, traj, d.var, d.std), z,
                                     res.keep_heave(k, z, d))
-        fc = self.forecaster
-        prior_std = res.published_std(d.var, d.std)
-        out = self.adaptive.step(k, window, fc.model.gain @ fc.x, traj, prior_std)
-        std = out.std if out.std is not None else prior_std
-        res.store(k, out.trajectory, d.var, std)
-        return valid_prediction(tk, d, out.trajectory, std, z, res.keep_heave(k, z, d))
+        traj, std, z, z_std = self.corrections.step(k, window, self.forecaster, traj, z, d, res)
+        return valid_prediction(tk, d, traj, std, z, z_std)

@@ -46,7 +46,7 @@ class KernelJob:
     n_fine: int
     model: object  #: the wave model of the snapshot (None: kernel method)
     stats: RecordStatistics | None
-    adaptive_matrices: Callable | None  #: kernel -> the adaptive correction's matrices
+    adaptive_matrices: Callable | None  #: (K_theta, K_z) -> the adaptive corrections' matrices
     built: KernelSwap | None = None  #: given: only derive its plan again (see the engine)
 
 
@@ -70,8 +70,8 @@ def run_kernel_job(job: KernelJob) -> KernelSwap:
             kernel, heave = job.kernels_for(job.conditions)
             with shared_phasors():  # K_theta, K_z and the adaptive kernels on one grid
                 plan = build_plan(kernel, job.config, job.n_fine, heave)
-                mats = (job.adaptive_matrices(kernel) if job.adaptive_matrices is not None
-                        else None)
+                mats = (job.adaptive_matrices(kernel, heave)
+                        if job.adaptive_matrices is not None else None)
         derived = (derive(plan, job.model, job.stats, job.config)
                    if job.stats is not None else None)
     except (ValueError, ArithmeticError) as exc:
