@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Measured heave in the predictor: the heave std learnt from the heave measured by the ship
-IMU, against the analytic one.
+"""Measured heave in the predictor: the heave prediction corrected (method adaptive) and its
+std learnt from the heave measured by the ship IMU, against the uncorrected, analytic one.
 
 Trials (linear simulation of the built-in carrier, SS6, 20 kn, head seas, 5 cm probe noise,
 an MRU 5 accelerometer on /ship/imu: white noise 6e-4 m/s^2/sqrt(Hz) and 0.01 m/s^2 bias per
@@ -12,12 +12,17 @@ force and orientation (sensor/ship_heave.py ImuHeave, the node's code: fed once 
 for prediction instants t + T >= 600 s, pooled over the seeds.  Printed per sea and horizon
 (0, 3, 6, 9, 12 s):
 
-1. heave relative rms error (rms(predicted - true) / rms(true)): the same with and without
-   (the heave prediction is not corrected, only its std);
+1. heave relative rms error (rms(predicted - true) / rms(true)) without and with (goal with:
+   at most half of without at 0-6 s at s = 2, never above without long-crested);
 2. % of heave errors inside 1 and 2 sigma of the published std, without and with (goal with:
    62-74 % and 92-97 % at every horizon and sea);
 3. the pitch results with and without measured heave: bit-identical (goal);
-4. the sensor's stated error std against its actual error.
+4. the sensor's stated error std against its actual error;
+5. a wrong heave RAO (the ship's x 0.85 e^{0.2 i}, the model the built-in one), long-crested,
+   60 min (--quick: 30 min), scored from 20 min (--quick: 15 min) at 3, 6, 9 s: adaptive with
+   the measured heave, without it, and two least-squares limits fitted on the scored rows
+   themselves: the FIR from 36 s of probe to the true heave, and that FIR with 12 s of the
+   measured heave up to t - 0.1 s (goal: adaptive within 1.25 x the probe FIR limit).
 
     python benchmarks/heave.py [--quick] [--docs] [--json] [--seed N]
 """
@@ -31,6 +36,7 @@ import time
 from dataclasses import replace
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -40,6 +46,10 @@ from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
 from ship_motion_predictor.app.ship_record import ShipRecord  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
+from ship_motion_predictor.physics.transfer_function import (  # noqa: E402
+    TransferFunction,
+    forrestal,
+)
 from ship_motion_predictor.sensor.ship_heave import settled_heave  # noqa: E402
 from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY  # noqa: E402
 from ship_motion_predictor.sim.simulator import simulate  # noqa: E402
@@ -49,13 +59,44 @@ SCORE_FROM_S = 600.0
 SEAS = (("long-crested", 0.0), ("s=10", 10.0), ("s=2", 2.0))
 GOAL_1SIGMA = (0.62, 0.74)
 GOAL_2SIGMA = (0.92, 0.97)
+GOAL_HALVED_S = (0.0, 3.0, 6.0)  #: at s = 2: error with <= half of without here
+WRONG_GAIN = 0.85 * np.exp(0.2j)  #: the ship's heave RAO / the model's
+WRONG_HORIZONS_S = (3.0, 6.0, 9.0)
+GOAL_LIMIT_RATIO = 1.25
 
 
-def run(trial, ship: ShipRecord) -> dict:
-    """The engine over ``trial`` as ``evaluate`` runs it; per horizon the sums of the heave
-    errors (e^2, truth^2, n, inside 1 and 2 sigma) and the pitch trajectories and stds."""
-    setup = common.trial_setup(trial, StreamingConfig(method="adaptive")).resolved()
-    engine = make_engine(setup)
+class ScaledHeave(TransferFunction):
+    """A ship whose heave RAO is ``base``'s x ``gain`` (complex), pitch unchanged."""
+
+    def __init__(self, base: TransferFunction, gain: complex):
+        self.base, self.gain = base, complex(gain)
+        self.name, self.length_m = f"{base.name} heave x gain", base.length_m
+        self.omega_range = base.omega_range
+
+    def response(self, omega, speed_m_s, heading_rad):
+        heave, pitch = self.base.response(omega, speed_m_s, heading_rad)
+        return self.gain * heave, pitch
+
+
+def mru_trial(name: str, spreading: float, duration: float, seed: int, tf=None):
+    """(trial, measured heave record) of a condition with an MRU 5 accelerometer."""
+    c = common.condition(name, spreading=spreading)
+    trial = simulate(replace(common.trial_config(c, duration, seed),
+                             imu_accel_noise_density=MRU5_NOISE_DENSITY,
+                             imu_accel_bias_m_s2=MRU5_BIAS_M_S2), tf=tf)
+    heave = settled_heave(trial.t_s, trial["imu_orientation"], trial["imu_specific_force"])
+    return trial, heave
+
+
+def run(trial, ship: ShipRecord, horizons=HORIZONS_S, score_from_s=SCORE_FROM_S,
+        tf=None) -> dict:
+    """The engine over ``trial`` as ``evaluate`` runs it (``tf``: the model, default the
+    trial's ship); per horizon the sums of the heave errors (e^2, truth^2, n, inside 1 and 2
+    sigma) and the pitch trajectories and stds."""
+    setup = common.trial_setup(trial, StreamingConfig(method="adaptive"))
+    if tf is not None:
+        setup = replace(setup, transfer_function=tf)
+    engine = make_engine(setup.resolved())
     rows = []
     t0 = time.perf_counter()
     stamps, traj, stds, valid = run_stream(
@@ -67,9 +108,9 @@ def run(trial, ship: ShipRecord) -> dict:
     dt = setup.config.grid_dt_s
     t_start = float(trial.t_s[0])
     sums = {}
-    for h in HORIZONS_S:
+    for h in horizons:
         j = int(round(h / dt))
-        ok = (valid & np.isfinite(z[:, j]) & (stamps + h >= t_start + SCORE_FROM_S)
+        ok = (valid & np.isfinite(z[:, j]) & (stamps + h >= t_start + score_from_s)
               & (stamps + h <= trial.t_s[-1]))
         truth = np.interp(stamps[ok] + h, trial.t_s, trial["heave"])
         e = z[ok, j] - truth
@@ -80,10 +121,10 @@ def run(trial, ship: ShipRecord) -> dict:
             "heave_scored": engine.counters["heave_scored"]}
 
 
-def pooled(results) -> dict:
+def pooled(results, horizons=HORIZONS_S) -> dict:
     """Per horizon: (relative rms error, share inside 1 sigma, inside 2 sigma)."""
     out = {}
-    for h in HORIZONS_S:
+    for h in horizons:
         e2, y2, n, in1, in2 = (sum(r["sums"][h][i] for r in results) for i in range(5))
         out[h] = (math.sqrt(e2 / y2) if y2 > 0 else math.nan, in1 / n if n else math.nan,
                   in2 / n if n else math.nan)
@@ -106,6 +147,39 @@ adaptive; heave scored against the true CG heave from 600 s on."""
 
 def in_goal(x: float, goal) -> bool:
     return goal[0] <= x <= goal[1]
+
+
+def fir_limits(trial, heave, horizons, score_from_s: float, n_taps: int = 360,
+               n_heave: int = 120) -> dict:
+    """Relative rms error per horizon of the least-squares FIR from ``n_taps`` probe samples
+    (and with ``n_heave`` measured heave samples up to k - 1) to the true heave z(k + h),
+    fitted on the scored rows (targets from ``score_from_s`` on) themselves: limits."""
+    t, eta, truth = trial.t_s, trial["eta_probe"], trial["heave"]
+    measured = np.interp(t, heave[0], heave[1])  # settled long before the scored rows
+    out = {"probe": [], "probe+heave": []}
+    for h in horizons:
+        i = int(round(h / (t[1] - t[0])))
+        k = np.arange(max(n_taps, n_heave + 1), t.size - i)
+        k = k[t[k + i] >= t[0] + score_from_s]
+        X = sliding_window_view(eta, n_taps)[k - n_taps + 1]
+        y = truth[k + i]
+        for name, A in (("probe", X), ("probe+heave", np.concatenate(
+                [X, sliding_window_view(measured, n_heave)[k - n_heave]], axis=1))):
+            coef = np.linalg.lstsq(A, y, rcond=None)[0]
+            out[name].append(math.sqrt(float(np.mean((A @ coef - y) ** 2) / np.mean(y ** 2))))
+    return out
+
+
+def wrong_rao(duration: float, score_from_s: float, seed: int) -> dict:
+    """Item 5: adaptive without and with the measured heave, and the limits."""
+    model = forrestal()
+    trial, heave = mru_trial("wrong heave RAO", 0.0, duration, seed, ScaledHeave(model,
+                                                                                  WRONG_GAIN))
+    ship = ShipRecord(*(np.zeros(0),) * 4, *heave)
+    runs = {name: pooled([run(trial, s, WRONG_HORIZONS_S, score_from_s, model)],
+                         WRONG_HORIZONS_S)
+            for name, s in (("without", ShipRecord()), ("with", ship))}
+    return {"runs": runs, "limits": fir_limits(trial, heave, WRONG_HORIZONS_S, score_from_s)}
 
 
 def main(argv=None) -> int:

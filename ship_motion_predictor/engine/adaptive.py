@@ -81,6 +81,8 @@ class AdaptiveConfig:
     fill_s: float = 1.0  #: the nowcast stands in for at most this much bad pitch in a row
     pitch_limit_rad: float = math.radians(30.0)
     heave_limit_m: float = 20.0  #: the heave correction's range check
+    #: the heave filters are blind to a polynomial of this degree (the sensor's slow error)
+    heave_detrend: int = 1
     std_floor: float = 0.5  #: the std, less the stated error variance, is >= this x the rms
 
 
@@ -167,7 +169,8 @@ class AdaptiveCorrection:
                                  self.n_taps, self.n_fine, n_nc, self.dt, c.past_block)
         W = np.concatenate([past, fore], axis=1).astype(np.float32)  # half the bytes
         peak = reference_omega(kernel)
-        G = motion_bank(peak * np.asarray(c.bank_omegas), c.bank_tau_s, self.L, self.dt)
+        G = motion_bank(peak * np.asarray(c.bank_omegas), c.bank_tau_s, self.L, self.dt,
+                        c.heave_detrend if self.motion == "heave" else 0)
         return W, np.ascontiguousarray(G[:, ::-1]), past.shape[1]  # G on oldest-first
 
     def _set_kernel(self, kernel, matrices=None) -> None:
@@ -275,8 +278,9 @@ class AdaptiveCorrection:
             prior_std = np.asarray(prior_std, float)
             rms = st.rms
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
-                r = self._r_sum / self._r_w
-                rms = np.sqrt(np.maximum(rms**2 - r, self.config.std_floor**2 * rms**2))
+                sk, r = st.skill, self._r_sum / self._r_w
+                e2 = sk.shadow_e2 / np.maximum(sk.weight, 1e-300)  # skill_s: r is slow
+                rms = np.sqrt(np.maximum(e2 - r, self.config.std_floor**2 * e2))
             ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k

@@ -71,12 +71,18 @@ def block_sums(window, n_blocks: int, block: int) -> np.ndarray:
     return out
 
 
-def motion_bank(omegas, tau_s: float, n_lags: int, dt: float) -> np.ndarray:
-    """(2Q, L) zero-DC damped cos/sin filters on lags j = 0..L-1 (newest first)."""
+def motion_bank(omegas, tau_s: float, n_lags: int, dt: float, degree: int = 0) -> np.ndarray:
+    """(2Q, L) damped cos/sin filters on lags j = 0..L-1 (newest first), blind to a
+    polynomial of ``degree`` in the lag (0: zero DC; d: a slow drift leaks in as w^(d+1))."""
     t = np.arange(n_lags) * dt
     rows = [np.exp(-t / tau_s) * f(w * t) for w in omegas for f in (np.cos, np.sin)]
     G = np.array(rows)
-    return G - G.mean(axis=1, keepdims=True)
+    G = G - G.mean(axis=1, keepdims=True)
+    if degree > 0:
+        u = (t - t.mean()) / (t[-1] - t.mean())
+        Q = np.linalg.qr(np.vander(u, degree + 1, increasing=True))[0]
+        G = G - (G @ Q) @ Q.T
+    return G
 
 
 def interpolation_rows(n_h: int, step: int, cubic: bool) -> np.ndarray:
