@@ -8,7 +8,8 @@ axis, sim/mru.py): long-crested, cos^2s spreading s = 10 and s = 2; 30 min, seed
 (--quick: 20 min, seed N).  Each runs through the engine as ``evaluate`` runs it (method
 adaptive, the IMU's pitch fed online) twice: with the heave measured from the IMU's specific
 force and orientation (sensor/ship_heave.py ImuHeave, the node's code: fed once settled,
-266 s) and without it (the analytic heave std, as before).  Scored against the true CG heave
+266 s; adaptive corrects the heave from it) and without it (the uncorrected heave and its
+analytic std).  Scored against the true CG heave
 for prediction instants t + T >= 600 s, pooled over the seeds.  Printed per sea and horizon
 (0, 3, 6, 9, 12 s):
 
@@ -138,9 +139,10 @@ def sensor_error(trial, heave) -> tuple[float, float]:
     return math.sqrt(float(np.mean(var))), math.sqrt(float(np.mean(actual ** 2)))
 
 
-ABOUT = """The heave std published with the predictions, learnt online from the heave the ship
-IMU measures (its specific force double-integrated, drift-free, once settled), against the
-analytic heave std (which assumes long-crested seas).  Linear-simulation trials of the
+ABOUT = """The heave prediction corrected by method adaptive and its std, learnt online from
+the heave the ship IMU measures (its specific force double-integrated, drift-free, once
+settled), against the uncorrected heave and its analytic std (which assumes long-crested
+seas).  Linear-simulation trials of the
 built-in carrier, SS6, 20 kn, head seas, 5 cm probe noise, an MRU 5 accelerometer, method
 adaptive; heave scored against the true CG heave from 600 s on."""
 
@@ -193,12 +195,7 @@ def main(argv=None) -> int:
         results[name] = {"without": [], "with": []}
         sensors[name], identical[name] = [], True
         for seed in seeds:
-            c = common.condition(name, spreading=spreading)
-            trial = simulate(replace(common.trial_config(c, duration, seed),
-                                     imu_accel_noise_density=MRU5_NOISE_DENSITY,
-                                     imu_accel_bias_m_s2=MRU5_BIAS_M_S2))
-            heave = settled_heave(trial.t_s, trial["imu_orientation"],
-                                  trial["imu_specific_force"])
+            trial, heave = mru_trial(name, spreading, duration, seed)
             sensors[name].append(sensor_error(trial, heave))
             ship = ShipRecord(*(np.zeros(0),) * 4, *heave)
             off, on = run(trial, ShipRecord()), run(trial, ship)
@@ -213,31 +210,41 @@ def main(argv=None) -> int:
               f"settled (266 s after its start); its model-error term is used from "
               f"300 scores per horizon on.")
     page.heading("Heave error and calibration")
-    page.text("Relative rms error of the heave predictions (the same with and without the "
-              "measured heave: it changes the std only) and % inside 1 and 2 sigma of the "
-              "published heave std without (analytic) and with the measured heave, pooled "
-              f"over the seeds.  Goal with: {100 * GOAL_1SIGMA[0]:.0f}-"
+    page.text("Relative rms error of the heave predictions and % inside 1 and 2 sigma of the "
+              "published heave std without the measured heave (uncorrected, analytic std) and "
+              "with it (adaptive's heave correction and its std, the uncorrected prediction "
+              "with the learnt model-error term where the correction falls back), pooled over "
+              f"the seeds.  Goals with: error at most half of without at "
+              f"{', '.join(f'{h:g}' for h in GOAL_HALVED_S)} s at s = 2 and never above "
+              f"without long-crested; {100 * GOAL_1SIGMA[0]:.0f}-"
               f"{100 * GOAL_1SIGMA[1]:.0f} % inside 1 sigma, {100 * GOAL_2SIGMA[0]:.0f}-"
               f"{100 * GOAL_2SIGMA[1]:.0f} % inside 2 sigma.")
-    rows, figures, met = [], {}, True
+    rows, figures, met, better = [], {}, True, True
     for name, _ in SEAS:
         off, on = pooled(results[name]["without"]), pooled(results[name]["with"])
         figures[name] = {"without": off, "with": on}
         for h in HORIZONS_S:
             ok = in_goal(on[h][1], GOAL_1SIGMA) and in_goal(on[h][2], GOAL_2SIGMA)
             met &= ok
+            if name == "s=2" and h in GOAL_HALVED_S:
+                better &= on[h][0] <= 0.5 * off[h][0]
+            if name == "long-crested":
+                better &= on[h][0] <= off[h][0]
             rows.append([name, f"{h:g}", common.fmt(off[h][0]), common.fmt(on[h][0]),
                          common.fmt(100 * off[h][1], ".0f"), common.fmt(100 * off[h][2], ".0f"),
                          common.fmt(100 * on[h][1], ".0f"), common.fmt(100 * on[h][2], ".0f"),
                          "yes" if ok else "no"])
     page.table(["sea", "horizon (s)", "error without", "error with", "1 sigma % without",
-                "2 sigma % without", "1 sigma % with", "2 sigma % with", "goal met"], rows)
-    page.text(f"Calibration goal met at every sea and horizon: {'yes' if met else 'no'}.  At "
-              "0-3 s in long-crested and s = 10 seas the heave error (2-5 cm) is no larger "
-              "than the heave sensor's own error (3.8 cm rms): the std there rests on the "
-              "sensor's stated error variance, and the realised sensor error over the term's "
-              "10-minute memory (slow, ~25 degrees of freedom) scatters about it, so the "
-              "coverage scatters most there.")
+                "2 sigma % without", "1 sigma % with", "2 sigma % with",
+                "calibration goal met"], rows)
+    page.text(f"Error goals met: {'yes' if better else 'no'}.  Calibration goal met at every "
+              f"sea and horizon: {'yes' if met else 'no'}.  Where the heave error is no larger "
+              "than the heave sensor's own error (3.8 cm rms; long-crested and s = 10 at "
+              "0-6 s) the std cannot be measured better than that error: the correction's "
+              "std is its rms error against the measured heave less the sensor's stated "
+              "error variance, at least half that rms; the sensor's slow error (0.01-0.03 "
+              "Hz) partly passes into the corrected prediction, which its errors against the "
+              "measured heave do not show.")
     page.heading("Pitch and the heave sensor")
     page.table(["sea", "pitch bit-identical with and without", "heave scores (with)",
                 "sensor stated error (cm)", "sensor actual error (cm)"],
@@ -250,10 +257,35 @@ def main(argv=None) -> int:
               "differences of the vertical acceleration) through its filter; the actual "
               "error of a 20-30 min record, nearly all below 0.05 Hz, scatters about it by "
               "~15 %.  It is taken out of the squared errors the heave std learns from.")
+    wrong_s, wrong_from = (1800.0, 900.0) if args.quick else (3600.0, 1200.0)
+    wrong = wrong_rao(wrong_s, wrong_from, args.seed)
+    page.heading("A wrong heave RAO")
+    page.text(f"The ship's heave RAO is the model's x {abs(WRONG_GAIN):.2f} at "
+              f"{np.angle(WRONG_GAIN):+.2f} rad (pitch the same), long-crested, "
+              f"{wrong_s / 60:g} min, seed {args.seed}, scored from {wrong_from / 60:g} min "
+              "against the true heave.  Limits: least-squares FIR from 36 s of probe to the "
+              "true heave, and with 12 s of the measured heave (up to t - 0.1 s) beside, "
+              "fitted on the scored rows themselves.  Goal: adaptive with the measured heave "
+              f"within {GOAL_LIMIT_RATIO:g} x the probe limit.")
+    lim, wr = wrong["limits"], wrong["runs"]
+    wrong_met = all(wr["with"][h][0] <= GOAL_LIMIT_RATIO * lim["probe"][i]
+                    for i, h in enumerate(WRONG_HORIZONS_S))
+    page.table(["horizon (s)", "without (uncorrected)", "adaptive with measured heave",
+                "probe FIR limit", "ratio to it", "probe + heave FIR limit",
+                "1 sigma % with", "2 sigma % with"],
+               [[f"{h:g}", common.fmt(wr["without"][h][0]), common.fmt(wr["with"][h][0]),
+                 common.fmt(lim["probe"][i]), common.fmt(wr["with"][h][0] / lim["probe"][i],
+                                                         ".2f"),
+                 common.fmt(lim["probe+heave"][i]), common.fmt(100 * wr["with"][h][1], ".0f"),
+                 common.fmt(100 * wr["with"][h][2], ".0f")]
+                for i, h in enumerate(WRONG_HORIZONS_S)])
+    page.text(f"Goal met: {'yes' if wrong_met else 'no'}.")
     common.emit_json(args, {"benchmark": "heave", "seeds": seeds, "duration_s": duration,
                             "score_from_s": SCORE_FROM_S, "figures": figures,
-                            "goal_met": met, "pitch_identical": identical,
-                            "sensor_error_m": sensors})
+                            "goal_met": met, "error_goal_met": better,
+                            "pitch_identical": identical, "sensor_error_m": sensors,
+                            "wrong_rao": {"duration_s": wrong_s, "score_from_s": wrong_from,
+                                          "limits": lim, "runs": wr, "goal_met": wrong_met}})
     page.finish()
     return 0
 
