@@ -25,6 +25,14 @@ class ScaledPitch(tfm.TransferFunction):
         return h, self.gain * p
 
 
+class ScaledHeave(ScaledPitch):
+    """A ship whose heave RAO is ``base``'s x ``gain`` (complex), pitch unchanged."""
+
+    def response(self, omega, speed_m_s, heading_rad):
+        h, p = self.base.response(omega, speed_m_s, heading_rad)
+        return self.gain * h, p
+
+
 def forrestal_kernel():
     """K(t) of the built-in carrier at 20 kn in head seas, probe at L/2 + 15.24 m."""
     tf = tfm.forrestal()
