@@ -23,8 +23,9 @@ prior, outlier rejection, Huber weights, skill against the prior) whose result i
 ``solve_delay_s`` later, so live, replay and offline runs agree.  beta = 0 (the hybrid) at
 start; a_c = 1 only while horizon c's shadow error beats the prior's (else the fall-back).
 Std: the EW rms of the shadow errors against the measured motion over ``skill_fast_s`` (60 s:
-it follows the error as the model improves), less the measurement's stated error variance
-(heave), at least ``std_floor`` of it.  The equations: docs/how_it_works.md.
+it follows the error as the model improves); for a measurement that states its error variance
+r (heave, whose sensor error is slow), sqrt(max(EW_skill_s[e_s^2] - r, ``std_floor``^2
+EW_skill_s[e_s^2])).  The equations: docs/how_it_works.md.
 """
 
 from __future__ import annotations
