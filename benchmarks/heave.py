@@ -238,13 +238,13 @@ def main(argv=None) -> int:
                 "2 sigma % without", "1 sigma % with", "2 sigma % with",
                 "calibration goal met"], rows)
     page.text(f"Error goals met: {'yes' if better else 'no'}.  Calibration goal met at every "
-              f"sea and horizon: {'yes' if met else 'no'}.  Where the heave error is no larger "
-              "than the heave sensor's own error (3.8 cm rms; long-crested and s = 10 at "
-              "0-6 s) the std cannot be measured better than that error: the correction's "
-              "std is its rms error against the measured heave less the sensor's stated "
-              "error variance, at least half that rms; the sensor's slow error (0.01-0.03 "
-              "Hz) partly passes into the corrected prediction, which its errors against the "
-              "measured heave do not show.")
+              f"sea and horizon: {'yes' if met else 'no'}.  The correction's heave std is its "
+              "rms error against the measured heave (300 s) less the sensor's stated error "
+              "variance, at least half that rms.  Where the corrected heave error is below "
+              "the sensor's own error (3.8 cm rms: 1-3 cm at 0-3 s, and at 6 s long-crested) "
+              "that difference is mostly the sensor's error: the floor makes the std wide at "
+              "0-3 s, and at 6 s the realised sensor error of a 30-min record, ~15 % off the "
+              "stated one, moves the std by as much as the prediction's own error.")
     page.heading("Pitch and the heave sensor")
     page.table(["sea", "pitch bit-identical with and without", "heave scores (with)",
                 "sensor stated error (cm)", "sensor actual error (cm)"],
