@@ -133,3 +133,16 @@ def test_far_stamps_are_refused_and_a_clock_reset_starts_the_ship_streams_afresh
     assert engine.counters["speed_rejected"] == 1
     engine.restart_streams()
     assert engine.push_speed(t[99] - 5.0, V) is None  # the same stamps again: afresh
+
+
+def test_a_swap_gives_both_adaptive_corrections_the_new_kernels(sea):
+    """Method adaptive: after the swaps the pitch and heave corrections' regressors are those
+    of the kernels in use (computed by the kernel jobs, the heave one for K_z)."""
+    engine, _, _ = run(history(sea, manoeuvre_speed, manoeuvre_yaw), method="adaptive")
+    assert engine.counters["kernel_swaps"] >= 3
+    corr = engine.corrections
+    for a, kernel in ((corr.pitch, engine.kernel), (corr.heave, engine.heave_kernel)):
+        W, G, _ = a.kernel_matrices(kernel)
+        np.testing.assert_array_equal(a.W, W)
+        np.testing.assert_array_equal(a.G, G)
+    assert not np.array_equal(corr.pitch.G, corr.heave.G)  # heave's own filters
