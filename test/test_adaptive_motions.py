@@ -17,6 +17,7 @@ from ship_motion_predictor.app.ship_record import ShipRecord
 from ship_motion_predictor.engine.adaptive_regressors import motion_bank, reference_omega
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine
+from ship_motion_predictor.nodes.predictor_messages import adaptive_values
 from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel
 from ship_motion_predictor.physics.transfer_function import forrestal
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES
@@ -154,3 +155,13 @@ def test_heave_filters_are_blind_to_a_ramp_and_scale_with_the_resonance():
     kz = heave_kernel(tf, 10.29, 0.0, tf.default_probe_x_m())
     assert kz.omega_e[np.argmax(np.abs(kz.transfer))] < 0.2
     assert 0.7 < reference_omega(kz) / reference_omega(kp) < 1.2
+
+
+def test_diagnostics_report_the_heave_correction(runs):
+    st0, st1 = runs["without"][2].status(), runs["with"][2].status()
+    assert st0.adaptive_heave.state == "prior" and st0.adaptive_heave.active_horizons == 0
+    assert st1.adaptive_heave.state == "adapted" and st1.adaptive_heave.skill_vs_prior < 0.8
+    values = adaptive_values(st1.adaptive, st1.adaptive_heave)
+    assert values["adaptive_heave_state"] == "adapted"
+    assert 0.0 < values["adaptive_heave_rms_error_m"] < 0.1
+    assert values["adaptive_state"] == st1.adaptive.state

@@ -87,6 +87,8 @@ class EngineStatus:
     #: in m), None without a heave kernel
     heave_skill: HorizonSkill | None = None
     radar: object | None = None  #: method radar only: :class:`~.radar_method.RadarStatus`
+    #: the heave correction (method adaptive with a heave kernel; rms_error_rad in m)
+    adaptive_heave: AdaptiveStatus | None = None
 
 
 def engine_status(e) -> EngineStatus:
@@ -101,4 +103,6 @@ def engine_status(e) -> EngineStatus:
         online_skill=e.residuals.skill_at(hi, h_s),
         heave_skill=e.residuals.heave.skill_at(hi, h_s) if e.heave_kernel is not None else None,
         adaptive=e.adaptive.status(h_s) if e.adaptive else None,
+        adaptive_heave=(e.corrections.heave.status(h_s) if e.corrections.heave is not None
+                        else None),
         radar=e.radar.status(e.last_grid_s) if e.radar is not None else None)

@@ -262,7 +262,7 @@ class PredictorNode(NodeBase):
         values.update(pm.skill_values(st.online_skill, s.skill_window_s))
         values.update(pm.heave_values(st.heave_skill, self.imu_heave))
         values["background_jobs_pending"] = st.background_jobs_pending
-        values.update(pm.adaptive_values(st.adaptive))
+        values.update(pm.adaptive_values(st.adaptive, st.adaptive_heave))
         values.update(pm.radar_values(st.radar, self.radar_checks))
         values.update(self.deck.diagnostics())
         self.deck.stale(self.wave_health.age(now), self._last_stamp)  # accepted input only

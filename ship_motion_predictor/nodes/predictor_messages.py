@@ -89,15 +89,20 @@ class PitchTrajectory:
         return self.msg
 
 
-def adaptive_values(status: AdaptiveStatus | None) -> dict:
-    """/diagnostics values of the adaptive correction (``StreamingPredictor.status()``'s
-    ``adaptive``, at the node's horizon); none for the other methods."""
+def adaptive_values(status: AdaptiveStatus | None, heave: AdaptiveStatus | None = None) -> dict:
+    """/diagnostics values of the adaptive corrections (``StreamingPredictor.status()``'s
+    ``adaptive`` and ``adaptive_heave``, at the node's horizon); none for the other methods."""
     if status is None:
         return {}
     out = {f"adaptive_{k}": getattr(status, k) for k in (
         "state", "effective_samples", "skill_vs_prior", "correction_size", "rms_error_rad",
         "active", "active_horizons")}
     out.update({f"adaptive_{k}": v for k, v in status.counters.items()})
+    if heave is not None:  # rms_error_rad: in m for heave
+        out.update({"adaptive_heave_state": heave.state,
+                    "adaptive_heave_skill_vs_prior": heave.skill_vs_prior,
+                    "adaptive_heave_rms_error_m": heave.rms_error_rad,
+                    "adaptive_heave_active_horizons": heave.active_horizons})
     return out
 
 
