@@ -239,7 +239,7 @@ def main(argv=None) -> int:
                 "calibration goal met"], rows)
     page.text(f"Error goals met: {'yes' if better else 'no'}.  Calibration goal met at every "
               f"sea and horizon: {'yes' if met else 'no'}.  The correction's heave std is its "
-              "rms error against the measured heave (300 s) less the sensor's stated error "
+              "rms error against the measured heave (60 s) less the sensor's stated error "
               "variance, at least half that rms.  Where the corrected heave error is below "
               "the sensor's own error (3.8 cm rms: 1-3 cm at 0-3 s, and at 6 s long-crested) "
               "that difference is mostly the sensor's error: the floor makes the std wide at "

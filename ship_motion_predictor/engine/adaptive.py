@@ -23,9 +23,9 @@ prior, outlier rejection, Huber weights, skill against the prior) whose result i
 ``solve_delay_s`` later, so live, replay and offline runs agree.  beta = 0 (the hybrid) at
 start; a_c = 1 only while horizon c's shadow error beats the prior's (else the fall-back).
 Std: the EW rms of the shadow errors against the measured motion over ``skill_fast_s`` (60 s:
-it follows the error as the model improves); for a measurement that states its error variance
-r (heave, whose sensor error is slow), sqrt(max(EW_skill_s[e_s^2] - r, ``std_floor``^2
-EW_skill_s[e_s^2])).  The equations: docs/how_it_works.md.
+it follows the error as the model improves), s; for a measurement that states its error
+variance r (heave), sqrt(max(s^2 - r, ``std_floor``^2 s^2)).  The equations:
+docs/how_it_works.md.
 """
 
 from __future__ import annotations
@@ -279,9 +279,8 @@ class AdaptiveCorrection:
             prior_std = np.asarray(prior_std, float)
             rms = st.rms
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
-                sk, r = st.skill, self._r_sum / self._r_w
-                e2 = sk.shadow_e2 / np.maximum(sk.weight, 1e-300)  # skill_s: r is slow
-                rms = np.sqrt(np.maximum(e2 - r, self.config.std_floor**2 * e2))
+                r = self._r_sum / self._r_w
+                rms = np.sqrt(np.maximum(rms**2 - r, self.config.std_floor**2 * rms**2))
             ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
