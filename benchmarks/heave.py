@@ -241,10 +241,12 @@ def main(argv=None) -> int:
               f"sea and horizon: {'yes' if met else 'no'}.  The correction's heave std is its "
               "rms error against the measured heave (60 s) less the sensor's stated error "
               "variance, at least half that rms.  Where the corrected heave error is below "
-              "the sensor's own error (3.8 cm rms: 1-3 cm at 0-3 s, and at 6 s long-crested) "
-              "that difference is mostly the sensor's error: the floor makes the std wide at "
-              "0-3 s, and at 6 s the realised sensor error of a 30-min record, ~15 % off the "
-              "stated one, moves the std by as much as the prediction's own error.")
+              "the sensor's own error (3.8 cm rms; 1-3 cm at 0-3 s, 3 cm at 6 s long-crested "
+              "and s = 10) that difference is mostly the sensor's error: the floor makes the "
+              "std wide at 0 s, and at 3-6 s the realised sensor error of a 30-min record, "
+              "~15 % off the stated one, moves the std by as much as the prediction's own "
+              "error.  Where the error is larger than the sensor's (s = 2, and from 9 s on) the "
+              "std is calibrated.")
     page.heading("Pitch and the heave sensor")
     page.table(["sea", "pitch bit-identical with and without", "heave scores (with)",
                 "sensor stated error (cm)", "sensor actual error (cm)"],
