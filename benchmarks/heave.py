@@ -23,7 +23,11 @@ for prediction instants t + T >= 600 s, pooled over the seeds.  Printed per sea 
    60 min (--quick: 30 min), scored from 20 min (--quick: 15 min) at 3, 6, 9 s: adaptive with
    the measured heave, without it, and two least-squares limits fitted on the scored rows
    themselves: the FIR from 36 s of probe to the true heave, and that FIR with 12 s of the
-   measured heave up to t - 0.1 s (goal: adaptive within 1.25 x the probe FIR limit).
+   measured heave up to t - 0.1 s (goal: adaptive within 1.25 x the probe FIR limit);
+6. the landing windows of the s = 2 trials at k = 2 (the calls of ``evaluate --windows``
+   from 600 s on, against the true deck motion), with and without the measured heave: false
+   go (goal with: < 1 %), false announcements and the share of quiet periods announced
+   >= 5 s ahead.
 
     python benchmarks/heave.py [--quick] [--docs] [--json] [--seed N]
 """
@@ -45,6 +49,12 @@ import common  # noqa: E402
 
 from ship_motion_predictor.app.evaluation import run_stream  # noqa: E402
 from ship_motion_predictor.app.ship_record import ShipRecord  # noqa: E402
+from ship_motion_predictor.app.window_evaluation import (  # noqa: E402
+    WindowCalls,
+    actual_motion,
+    window_result,
+)
+from ship_motion_predictor.deck.landing_window import WindowSettings  # noqa: E402
 from ship_motion_predictor.engine.config import StreamingConfig  # noqa: E402
 from ship_motion_predictor.engine.setup import make_engine  # noqa: E402
 from ship_motion_predictor.physics.transfer_function import (  # noqa: E402
@@ -58,6 +68,7 @@ from ship_motion_predictor.sim.simulator import simulate  # noqa: E402
 HORIZONS_S = (0.0, 3.0, 6.0, 9.0, 12.0)
 SCORE_FROM_S = 600.0
 SEAS = (("long-crested", 0.0), ("s=10", 10.0), ("s=2", 2.0))
+WINDOW_SEA = "s=2"  #: the landing windows are scored in this sea
 GOAL_1SIGMA = (0.62, 0.74)
 GOAL_2SIGMA = (0.92, 0.97)
 GOAL_HALVED_S = (0.0, 3.0, 6.0)  #: at s = 2: error with <= half of without here
@@ -90,24 +101,31 @@ def mru_trial(name: str, spreading: float, duration: float, seed: int, tf=None):
 
 
 def run(trial, ship: ShipRecord, horizons=HORIZONS_S, score_from_s=SCORE_FROM_S,
-        tf=None) -> dict:
+        tf=None, windows: bool = False) -> dict:
     """The engine over ``trial`` as ``evaluate`` runs it (``tf``: the model, default the
     trial's ship); per horizon the sums of the heave errors (e^2, truth^2, n, inside 1 and 2
-    sigma) and the pitch trajectories and stds."""
+    sigma) and the pitch trajectories and stds; ``windows``: also the k = 2 window calls
+    from ``score_from_s`` on, scored against the true deck motion."""
     setup = common.trial_setup(trial, StreamingConfig(method="adaptive"))
     if tf is not None:
         setup = replace(setup, transfer_function=tf)
     engine = make_engine(setup.resolved())
     rows = []
+    rec = WindowCalls(engine, {"k=2": WindowSettings()}) if windows else None
+    t_start = float(trial.t_s[0])
+
+    def keep(p):
+        rows.append((p.heave_trajectory_m, p.heave_trajectory_std_m))
+        if rec is not None and p.stamp_s - t_start >= score_from_s:
+            rec(p)
+
     t0 = time.perf_counter()
     stamps, traj, stds, valid = run_stream(
         engine, trial.t_s, trial["eta_probe"], trial.t_s, trial["imu_pitch"],
-        on_prediction=lambda p: rows.append((p.heave_trajectory_m, p.heave_trajectory_std_m)),
-        ship=ship)
+        on_prediction=keep, ship=ship)
     wall = time.perf_counter() - t0
     z, z_std = (np.array(a) for a in zip(*rows))
     dt = setup.config.grid_dt_s
-    t_start = float(trial.t_s[0])
     sums = {}
     for h in horizons:
         j = int(round(h / dt))
@@ -118,8 +136,24 @@ def run(trial, ship: ShipRecord, horizons=HORIZONS_S, score_from_s=SCORE_FROM_S,
         r = np.abs(e) / z_std[ok, j]
         sums[h] = [float(np.sum(e ** 2)), float(np.sum(truth ** 2)), int(ok.sum()),
                    int(np.sum(r <= 1.0)), int(np.sum(r <= 2.0))]
-    return {"sums": sums, "pitch": (traj, stds, valid), "wall_s": wall,
-            "heave_scored": engine.counters["heave_scored"]}
+    out = {"sums": sums, "pitch": (traj, stds, valid), "wall_s": wall,
+           "heave_scored": engine.counters["heave_scored"]}
+    if rec is not None:
+        actual = actual_motion(trial.t_s, trial["pitch"], trial.t_s, trial["heave"], dt,
+                               t_start + score_from_s, pitch_rate=trial["pitch_rate"])
+        out["windows"] = window_result(rec, actual, "truth", "truth")["predicted"]["k=2"]
+    return out
+
+
+def pooled_windows(results) -> dict:
+    """The k = 2 window figures pooled over runs (counts summed, rates recomputed)."""
+    w = [r["windows"] for r in results]
+    go, fg = sum(x["go_calls"] for x in w), sum(x["false_gos"] for x in w)
+    ann, fa = sum(x["announcements"] for x in w), sum(x["false_announcements"] for x in w)
+    q, got = sum(x["quiet_periods"] for x in w), sum(x["announced"] for x in w)
+    return {"go_calls": go, "false_go": fg / go if go else math.nan, "announcements": ann,
+            "false_announcements": fa / ann if ann else math.nan, "quiet_periods": q,
+            "announced_5s": got / q if q else math.nan}
 
 
 def pooled(results, horizons=HORIZONS_S) -> dict:
@@ -198,7 +232,8 @@ def main(argv=None) -> int:
             trial, heave = mru_trial(name, spreading, duration, seed)
             sensors[name].append(sensor_error(trial, heave))
             ship = ShipRecord(*(np.zeros(0),) * 4, *heave)
-            off, on = run(trial, ShipRecord()), run(trial, ship)
+            windows = name == WINDOW_SEA
+            off, on = run(trial, ShipRecord(), windows=windows), run(trial, ship, windows=windows)
             identical[name] &= all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
                                    for a, b in zip(off["pitch"], on["pitch"]))
             results[name]["without"].append(off)
@@ -259,6 +294,19 @@ def main(argv=None) -> int:
               "differences of the vertical acceleration) through its filter; the actual "
               "error of a 20-30 min record, nearly all below 0.05 Hz, scatters about it by "
               "~15 %.  It is taken out of the squared errors the heave std learns from.")
+    page.heading("Landing windows at s = 2")
+    page.text(f"The k = 2 calls of ``evaluate --windows`` from {SCORE_FROM_S:g} s on, against "
+              "the true deck motion (pitch, heave, ramp and touchdown z and vz), pooled over "
+              "the seeds: without the measured heave (the uncorrected heave, its analytic std) "
+              "and with it.  Goal with: false go < 1 %.")
+    wins = {k: pooled_windows(results[WINDOW_SEA][k]) for k in ("without", "with")}
+    page.table(["heave", "go calls", "false go %", "announced", "false ann. %",
+                "quiet periods", ">= 5 s ahead %"],
+               [[k, w["go_calls"], common.percent(w["false_go"]), w["announcements"],
+                 common.percent(w["false_announcements"]), w["quiet_periods"],
+                 common.percent(w["announced_5s"])] for k, w in wins.items()])
+    windows_met = wins["with"]["false_go"] < 0.01
+    page.text(f"Goal met: {'yes' if windows_met else 'no'}.")
     wrong_s, wrong_from = (1800.0, 900.0) if args.quick else (3600.0, 1200.0)
     wrong = wrong_rao(wrong_s, wrong_from, args.seed)
     page.heading("A wrong heave RAO")
@@ -286,6 +334,7 @@ def main(argv=None) -> int:
                             "score_from_s": SCORE_FROM_S, "figures": figures,
                             "goal_met": met, "error_goal_met": better,
                             "pitch_identical": identical, "sensor_error_m": sensors,
+                            "windows_s2": wins, "windows_goal_met": windows_met,
                             "wrong_rao": {"duration_s": wrong_s, "score_from_s": wrong_from,
                                           "limits": lim, "runs": wr, "goal_met": wrong_met}})
     page.finish()
