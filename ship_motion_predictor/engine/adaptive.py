@@ -181,6 +181,7 @@ class AdaptiveCorrection:
         self.n_z = self.G.shape[0]
         self.p = self.n_r + 2 * self.n_z
         self._v = np.zeros(self.W.shape[1], np.float32)
+        self._wv = np.zeros(self.W.shape[0], np.float32)  # W v, per sample
         self.settings = settings_from(c, self.dt, self.n_r)
 
     def reset_stream(self) -> None:
@@ -271,22 +272,24 @@ class AdaptiveCorrection:
             x[:, self.n_r:] = 0.0
             self.counters["reduced_steps"] += 1
         corr = np.einsum("cp,cp->c", x, st.beta if full else st.beta_r)
-        corr = np.clip(corr, -st.bound, st.bound)  # no more than 3 x the rms pitch
+        # no more than 3 x the rms pitch (np.clip's numbers, without its overhead)
+        np.minimum(np.maximum(corr, st.neg_bound, out=corr), st.bound, out=corr)
         pub = np.where(st.active, corr, 0.0)
         traj = prior_traj + self.M @ pub
         std = None
-        if prior_std is not None and st.active.any():
+        if prior_std is not None and st.any_active:
             prior_std = np.asarray(prior_std, float)
             rms = st.rms
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
                 r = self._r_sum / self._r_w
-                rms = np.sqrt(np.maximum(rms**2 - r, self.config.std_floor**2 * rms**2))
+                rms = np.sqrt(np.maximum(st.rms2 - r, self.config.std_floor**2 * st.rms2))
             ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
         self._prior[s], self._corr[s], self._pub[s] = prior_traj[self.h_c], corr, pub
         self._now[s] = float(traj[0])
-        self._p0.put(k, float(prior_traj[0]), bool(np.isfinite(prior_traj[0])))
+        p0 = float(prior_traj[0])
+        self._p0.put(k, p0, math.isfinite(p0))
         if k % self.solve_every == 0:
             job = self.snapshot()
             handle = (self.runner.submit(learn, job) if self.runner is not None
@@ -301,7 +304,7 @@ class AdaptiveCorrection:
         v[:self._n_past] = block_sums(window, self._n_past, self.config.past_block)
         v[self._n_past:] = forecast
         x = np.zeros((self.n_c, self.p)) if out is None else out
-        x[:, :self.n_r] = (self.W @ v).reshape(self.n_c, self.n_r)
+        x[:, :self.n_r] = np.matmul(self.W, v, out=self._wv).reshape(self.n_c, self.n_r)
         return x
 
     def update(self, g: int) -> int:

@@ -110,6 +110,9 @@ class LearnState:
         w = np.maximum(sk.weight, 1e-300)
         self.bound = np.where(sk.weight > 0, 3.0 * np.sqrt(sk.pitch2 / w), np.inf)
         self.rms = np.sqrt(sk.fast_shadow_e2 / np.maximum(sk.fast_weight, 1e-300))
+        # what each grid sample reads, derived once per installed state
+        self.neg_bound, self.rms2 = -self.bound, self.rms**2
+        self.any_active = bool(self.active.any())
 
     @classmethod
     def empty(cls, n_c: int, p: int) -> LearnState:
