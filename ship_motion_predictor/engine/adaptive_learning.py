@@ -104,6 +104,7 @@ class LearnState:
     counts: dict = field(default_factory=lambda: dict.fromkeys(LEARN_COUNTS, 0))
     bound: np.ndarray = None  #: (n_c,) |correction| limit: 3 x the rms measured pitch
     rms: np.ndarray = None  #: (n_c,) rms shadow error, skill_fast_s memory (the std where active)
+    solved: bool = False  #: beta is :func:`solve`'s of these sums (as :func:`learn` returns)
 
     def __post_init__(self):
         sk = self.skill
@@ -126,7 +127,7 @@ class LearnState:
         return replace(self, A=self.A * carry, b=self.b * carry, n=self.n * carry,
                        active=np.zeros_like(self.active), skill=SkillSums(self.skill.rows * 0.0),
                        updates=np.zeros_like(self.updates), rate=np.zeros_like(self.rate),
-                       counts=dict(self.counts))
+                       counts=dict(self.counts), solved=False)
 
 
 @dataclass
@@ -143,10 +144,12 @@ def learn(job: LearnJob) -> LearnState:
 
     The skill sums, outlier shares and states go target by target (each target's outlier
     bound depends on the sums before it); A, b, n, which nothing in that loop reads, are
-    folded afterwards in the same order, their products for all the targets at once: the same
-    operations per element as one target at a time, so the same numbers to the last bit.
+    folded afterwards in the same order.  No targets on a solved state: that state (the same
+    sums, so the same beta).
     """
     st, c = job.state, job.settings
+    if not job.targets and st.solved:
+        return st  # nothing to fold: the same sums, so the same beta
     A, b, n, sk = st.A.copy(), st.b.copy(), st.n.copy(), st.skill.copy()
     updates, rate, active = st.updates.copy(), st.rate.copy(), st.active.copy()
     counts = dict(st.counts)
@@ -155,21 +158,27 @@ def learn(job: LearnJob) -> LearnState:
     lam_rows = np.array([c.lam_s] * 6 + [c.lam_f] * 3)[:, None]
     new = np.ones((9, n_c))  # a full target's new rows (rows 0 and 6 stay 1)
     folds = []  # (horizons fitted or None for all, Huber weights, x, e_p), in target order
+    u_min = int(updates.min())  # the fewest updates of a horizon (then all warm, or ready)
+    lam_r, huber, enter2, leave2 = c.lam_r, c.huber_sigma, c.enter_skill**2, c.leave_skill**2
     for y, sel, x, prior, shadow, pub in job.targets:
         if sel.size != n_c:  # some horizons: as written, by index
             folds.append(_fold_skill_some(c, S, lam_rows, updates, rate, active, counts,
                                           y, sel, x, prior, shadow, pub))
+            u_min = int(updates.min())
             continue
         e_p = y - prior
         e_s, e_pub = e_p - shadow, e_p - pub
-        warm = updates >= 50
-        scale = np.sqrt(np.where(warm, S[1] / np.maximum(S[0], 1e-300), np.inf))
+        scale = S[1] / np.maximum(S[0], 1e-300)
+        if u_min < 50:  # not all warm
+            scale = np.where(updates >= 50, scale, np.inf)
+        np.sqrt(scale, out=scale)
         lim = c.outlier_sigma * scale
-        over = np.abs(e_s) > lim
-        rate *= c.lam_r
-        rate += (1.0 - c.lam_r) * over
+        abs_e = np.abs(e_s)
+        over = abs_e > lim
+        rate *= lam_r
+        rate += (1.0 - lam_r) * over
         out = over & (rate < c.change_rate)  # frequent exceedances: a change, taken
-        n_out = int(out.sum())
+        n_out = np.count_nonzero(out)
         counts["targets_rejected"] += n_out
         # every target enters the skill sums, its errors clipped at the outlier bound (a
         # lasting change then shows), only the others the model (Huber weighted)
@@ -183,26 +192,28 @@ def learn(job: LearnJob) -> LearnState:
         S *= lam_rows
         S += new
         if n_out == 0:
-            w = np.minimum(1.0, c.huber_sigma * scale / np.maximum(np.abs(e_s), 1e-300))
+            w = np.minimum(1.0, huber * scale / np.maximum(abs_e, 1e-300))
             folds.append((None, w, x, e_p))
         elif n_out < n_c:
             keep = ~out
-            x, e_p, e_s, sc = x[keep], e_p[keep], e_s[keep], scale[keep]
-            w = np.minimum(1.0, c.huber_sigma * sc / np.maximum(np.abs(e_s), 1e-300))
+            x, e_p, ae, sc = x[keep], e_p[keep], abs_e[keep], scale[keep]
+            w = np.minimum(1.0, huber * sc / np.maximum(ae, 1e-300))
             folds.append((np.flatnonzero(keep), w, x, e_p))
         updates += 1
+        u_min += 1
         was = active
         slow = S[1] / np.maximum(S[2], 1e-300)
         fast = S[7] / np.maximum(S[8], 1e-300)
-        now = (updates >= c.min_samples) & np.where(
-            was, fast < c.leave_skill**2, np.maximum(slow, fast) < c.enter_skill**2)
-        counts["fallbacks"] += int(np.sum(was & ~now))
+        now = np.where(was, fast < leave2, np.maximum(slow, fast) < enter2)
+        if u_min < c.min_samples:  # not all ready
+            now &= updates >= c.min_samples
+        counts["fallbacks"] += np.count_nonzero(was & ~now)
         active = now
     _fold_model(c.lam, A, b, n, folds)
     counts["updates"] += sum(f is not None for f in folds)
     prior = c.prior_samples * np.exp(-updates * c.dt / c.prior_memory_s)
     beta, beta_r = solve(A, b, n, prior, c.ridge, c.n_r)
-    return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts)
+    return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts, solved=True)
 
 
 def _fold_skill_some(c: LearnSettings, S, lam_rows, updates, rate, active, counts, y, sel, x,
@@ -241,29 +252,22 @@ def _fold_skill_some(c: LearnSettings, S, lam_rows, updates, rate, active, count
 
 def _fold_model(lam: float, A, b, n, folds) -> None:
     """A <- l A + w x x', b <- l b + w x e_p, n <- l n + w per fold, in order (in place); the
-    products of the all-horizon folds at once."""
-    full = [f for f in folds if f is not None and f[0] is None]
-    if full:
-        W = np.array([f[1] for f in full])
-        X = np.array([f[2] for f in full])
-        WX = W[:, :, None] * X
-        XX = WX[:, :, :, None] * X[:, :, None, :]
-        EX = np.array([f[3] for f in full])[:, :, None] * WX
-    i = 0
+    outer products of the all-horizon folds into one reused buffer."""
+    buf = np.empty_like(A)
     for f in folds:
         if f is None:
             continue
         fit, w, x, e_p = f
+        wx = w[:, None] * x
         if fit is None:
+            np.multiply(wx[:, :, None], x[:, None, :], out=buf)
             A *= lam
-            A += XX[i]
+            A += buf
             b *= lam
-            b += EX[i]
+            b += e_p[:, None] * wx
             n *= lam
             n += w
-            i += 1
         else:
-            wx = w[:, None] * x
             A[fit] = lam * A[fit] + wx[:, :, None] * x[:, None, :]
             b[fit] = lam * b[fit] + e_p[:, None] * wx
             n[fit] = lam * n[fit] + w
@@ -275,8 +279,9 @@ def solve(A, b, n, prior_weight, ridge: float, n_r: int) -> tuple[np.ndarray, np
     shrink = ridge + prior_weight / np.maximum(n, 1e-12)
     out = []
     for k in (A.shape[1], n_r):  # the leading k columns
-        lam = d[:, :k] * shrink[:, None] + 1e-300
-        M = A[:, :k, :k] + lam[:, :, None] * np.eye(k)
+        M = A[:, :k, :k].copy()
+        i = np.arange(k)
+        M[:, i, i] += d[:, :k] * shrink[:, None] + 1e-300  # + diag(lam)
         beta = np.zeros(b.shape)
         beta[:, :k] = np.linalg.solve(M, b[:, :k, None])[:, :, 0]
         out.append(np.where(np.isfinite(beta), beta, 0.0))
