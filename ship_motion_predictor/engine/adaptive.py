@@ -141,6 +141,7 @@ class AdaptiveCorrection:
         while (n_h - 1) % step:
             step -= 1
         self.h_c = np.arange(0, n_h, step)
+        self._hs = slice(0, n_h, step)  # h_c as a slice (a view, not a gather)
         self.n_c = self.h_c.size
         self._all = np.arange(self.n_c)
         self.M = interpolation_rows(n_h, step, cubic=True)
@@ -191,6 +192,8 @@ class AdaptiveCorrection:
         self._X = np.zeros((n_s, self.n_c, self.p))
         # per slot and coarse horizon: the prior p_c, the correction, the one published
         self._prior, self._corr, self._pub = (np.zeros((n_s, self.n_c)) for _ in range(3))
+        self._flat = [a.reshape(n_s * self.n_c, *a.shape[2:])  # views, row = (slot, c)
+                      for a in (self._X, self._prior, self._corr, self._pub)]
         self._now = [0.0] * n_s  # published nowcast (fine horizon 0)
         self._slot_list = [int(NO_INSTANT)] * n_s  # _slot_k as a list (scalar access)
         self._n_s = n_s
@@ -283,10 +286,10 @@ class AdaptiveCorrection:
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
                 r = self._r_sum / self._r_w
                 rms = np.sqrt(np.maximum(st.rms2 - r, self.config.std_floor**2 * st.rms2))
-            ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
+            ratio = np.where(st.active, rms / np.maximum(prior_std[self._hs], 1e-300), 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
-        self._prior[s], self._corr[s], self._pub[s] = prior_traj[self.h_c], corr, pub
+        self._prior[s], self._corr[s], self._pub[s] = prior_traj[self._hs], corr, pub
         self._now[s] = float(traj[0])
         p0 = float(prior_traj[0])
         self._p0.put(k, p0, math.isfinite(p0))
@@ -321,10 +324,9 @@ class AdaptiveCorrection:
         sel = self._all if ok.all() else np.flatnonzero(ok)
         if sel.size == 0:
             return 0
-        s = slots[sel]
+        f = (slots if sel is self._all else slots[sel]) * self.n_c + sel  # flat (slot, c)
         self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel,
-                                         self._X[s, sel], self._prior[s, sel],
-                                         self._corr[s, sel], self._pub[s, sel]))
+                                         *(a[f] for a in self._flat)))
         return int(sel.size)
 
     def snapshot(self) -> LearnJob:
