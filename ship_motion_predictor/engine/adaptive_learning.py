@@ -156,7 +156,8 @@ def learn(job: LearnJob) -> LearnState:
     n_c = n.size
     S = sk.rows  # all nine rows at once (SkillSums)
     lam_rows = np.array([c.lam_s] * 6 + [c.lam_f] * 3)[:, None]
-    new = np.ones((9, n_c))  # a full target's new rows (rows 0 and 6 stay 1)
+    pre = _full_rows([t for t in job.targets if t.horizons.size == n_c], n_c)
+    i = 0  # the next full target's index in pre
     folds = []  # (horizons fitted or None for all, Huber weights, x, e_p), in target order
     u_min = int(updates.min())  # the fewest updates of a horizon (then all warm, or ready)
     lam_r, huber, enter2, leave2 = c.lam_r, c.huber_sigma, c.enter_skill**2, c.leave_skill**2
@@ -166,14 +167,13 @@ def learn(job: LearnJob) -> LearnState:
                                           y, sel, x, prior, shadow, pub))
             u_min = int(updates.min())
             continue
-        e_p = y - prior
-        e_s, e_pub = e_p - shadow, e_p - pub
+        e_p, e_s, abs_e, sq, new = (a[i] for a in pre)
+        i += 1
         scale = S[1] / np.maximum(S[0], 1e-300)
         if u_min < 50:  # not all warm
             scale = np.where(updates >= 50, scale, np.inf)
         np.sqrt(scale, out=scale)
         lim = c.outlier_sigma * scale
-        abs_e = np.abs(e_s)
         over = abs_e > lim
         rate *= lam_r
         rate += (1.0 - lam_r) * over
@@ -182,13 +182,8 @@ def learn(job: LearnJob) -> LearnState:
         counts["targets_rejected"] += n_out
         # every target enters the skill sums, its errors clipped at the outlier bound (a
         # lasting change then shows), only the others the model (Huber weighted)
-        e2 = new[1:4]
-        e2[0], e2[1], e2[2] = e_s, e_p, e_pub
-        np.square(e2, out=e2)
-        np.minimum(e2, lim**2, out=e2)
-        new[4] = y * y
-        np.square(shadow, out=new[5])
-        new[7:9] = e2[:2]
+        np.minimum(sq, lim**2, out=new[1:4])
+        new[7:9] = new[1:3]
         S *= lam_rows
         S += new
         if n_out == 0:
@@ -214,6 +209,20 @@ def learn(job: LearnJob) -> LearnState:
     prior = c.prior_samples * np.exp(-updates * c.dt / c.prior_memory_s)
     beta, beta_r = solve(A, b, n, prior, c.ridge, c.n_r)
     return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts, solved=True)
+
+
+def _full_rows(targets: list[LearnTarget], n_c: int) -> tuple:
+    """What :func:`learn` needs of the all-horizon targets before their sequential part,
+    stacked (row i: target i): e_p, e_s, |e_s|, (e_s^2, e_p^2, e_pub^2) and the new skill
+    rows (1, -, -, -, theta_m^2, shadow^2, 1, -, -; '-' filled in per target)."""
+    y = np.array([t.pitch_rad for t in targets]).reshape(-1, 1)
+    e_p = y - np.array([t.prior for t in targets]).reshape(-1, n_c)
+    e_s = e_p - np.array([t.correction for t in targets]).reshape(-1, n_c)
+    e_pub = e_p - np.array([t.published for t in targets]).reshape(-1, n_c)
+    new = np.ones((y.shape[0], 9, n_c))
+    new[:, 4] = y * y
+    np.square(np.array([t.correction for t in targets]).reshape(-1, n_c), out=new[:, 5])
+    return e_p, e_s, np.abs(e_s), np.square(np.stack([e_s, e_p, e_pub], axis=1)), new
 
 
 def _fold_skill_some(c: LearnSettings, S, lam_rows, updates, rate, active, counts, y, sel, x,
