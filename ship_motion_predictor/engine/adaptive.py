@@ -275,9 +275,8 @@ class AdaptiveCorrection:
             x[:, self.n_r:] = 0.0
             self.counters["reduced_steps"] += 1
         corr = np.einsum("cp,cp->c", x, st.beta if full else st.beta_r)
-        # no more than 3 x the rms pitch (np.clip's numbers, without its overhead)
-        np.minimum(np.maximum(corr, st.neg_bound, out=corr), st.bound, out=corr)
-        pub = np.where(st.active, corr, 0.0)
+        np.minimum(np.maximum(corr, st.neg_bound, out=corr), st.bound, out=corr)  # <= 3 rms
+        pub = corr if st.all_active else np.where(st.active, corr, 0.0)
         traj = prior_traj + self.M @ pub
         std = None
         if prior_std is not None and st.any_active:
@@ -286,7 +285,8 @@ class AdaptiveCorrection:
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
                 r = self._r_sum / self._r_w
                 rms = np.sqrt(np.maximum(st.rms2 - r, self.config.std_floor**2 * st.rms2))
-            ratio = np.where(st.active, rms / np.maximum(prior_std[self._hs], 1e-300), 1.0)
+            ratio = rms / np.maximum(prior_std[self._hs], 1e-300)
+            ratio = ratio if st.all_active else np.where(st.active, ratio, 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
         self._prior[s], self._corr[s], self._pub[s] = prior_traj[self._hs], corr, pub

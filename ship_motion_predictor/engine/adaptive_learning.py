@@ -113,7 +113,7 @@ class LearnState:
         self.rms = np.sqrt(sk.fast_shadow_e2 / np.maximum(sk.fast_weight, 1e-300))
         # what each grid sample reads, derived once per installed state
         self.neg_bound, self.rms2 = -self.bound, self.rms**2
-        self.any_active = bool(self.active.any())
+        self.any_active, self.all_active = bool(self.active.any()), bool(self.active.all())
 
     @classmethod
     def empty(cls, n_c: int, p: int) -> LearnState:
@@ -202,7 +202,7 @@ def learn(job: LearnJob) -> LearnState:
         now = np.where(was, fast < leave2, np.maximum(slow, fast) < enter2)
         if u_min < c.min_samples:  # not all ready
             now &= updates >= c.min_samples
-        counts["fallbacks"] += np.count_nonzero(was & ~now)
+        counts["fallbacks"] += np.count_nonzero(was > now)  # was & ~now
         active = now
     _fold_model(c.lam, A, b, n, folds)
     counts["updates"] += sum(f is not None for f in folds)
