@@ -209,8 +209,7 @@ class AdaptiveCorrection:
         :meth:`kernel_matrices`); the sums x ``carry`` kept (0: start again from the prior).
         Jobs in flight are dropped."""
         self._set_kernel(kernel, matrices)
-        self.state = self.state.scaled(carry) if carry > 0 else LearnState.empty(self.n_c,
-                                                                                self.p)
+        self.state = self.state.scaled(carry) if carry > 0 else LearnState.empty(self.n_c, self.p)
         self._targets, self._jobs = [], deque()
         self.reset_stream()
 
@@ -322,11 +321,12 @@ class AdaptiveCorrection:
         slots = src % self._slot_k.size
         ok = self._slot_k[slots] == src
         sel = self._all if ok.all() else np.flatnonzero(ok)
-        if sel.size == 0:
+        if not sel.size:
             return 0
         f = (slots if sel is self._all else slots[sel]) * self.n_c + sel  # flat (slot, c)
-        self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel,
-                                         *(a[f] for a in self._flat)))
+        X, pr, co, pu = self._flat
+        self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel, X[f],
+                                         pr[f], co[f], pu[f]))
         return int(sel.size)
 
     def snapshot(self) -> LearnJob:
