@@ -104,7 +104,7 @@ class LearnState:
     counts: dict = field(default_factory=lambda: dict.fromkeys(LEARN_COUNTS, 0))
     bound: np.ndarray = None  #: (n_c,) |correction| limit: 3 x the rms measured pitch
     rms: np.ndarray = None  #: (n_c,) rms shadow error, skill_fast_s memory (the std where active)
-    solved: bool = False  #: beta is :func:`solve`'s of these sums (as :func:`learn` returns)
+    solved: LearnSettings | None = None  #: beta is :func:`learn`'s of these sums with these
 
     def __post_init__(self):
         sk = self.skill
@@ -127,7 +127,7 @@ class LearnState:
         return replace(self, A=self.A * carry, b=self.b * carry, n=self.n * carry,
                        active=np.zeros_like(self.active), skill=SkillSums(self.skill.rows * 0.0),
                        updates=np.zeros_like(self.updates), rate=np.zeros_like(self.rate),
-                       counts=dict(self.counts), solved=False)
+                       counts=dict(self.counts), solved=None)
 
 
 @dataclass
@@ -144,11 +144,11 @@ def learn(job: LearnJob) -> LearnState:
 
     The skill sums, outlier shares and states go target by target (each target's outlier
     bound depends on the sums before it); A, b, n, which nothing in that loop reads, are
-    folded afterwards in the same order.  No targets on a solved state: that state (the same
-    sums, so the same beta).
+    folded afterwards in the same order.  No targets on a state solved with these settings:
+    that state (the same sums, so the same beta).
     """
     st, c = job.state, job.settings
-    if not job.targets and st.solved:
+    if not job.targets and st.solved == c:
         return st  # nothing to fold: the same sums, so the same beta
     A, b, n, sk = st.A.copy(), st.b.copy(), st.n.copy(), st.skill.copy()
     updates, rate, active = st.updates.copy(), st.rate.copy(), st.active.copy()
@@ -208,7 +208,7 @@ def learn(job: LearnJob) -> LearnState:
     counts["updates"] += sum(f is not None for f in folds)
     prior = c.prior_samples * np.exp(-updates * c.dt / c.prior_memory_s)
     beta, beta_r = solve(A, b, n, prior, c.ridge, c.n_r)
-    return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts, solved=True)
+    return LearnState(A, b, n, beta, beta_r, sk, updates, rate, active, counts, solved=c)
 
 
 def _full_rows(targets: list[LearnTarget], n_c: int) -> tuple:
