@@ -141,6 +141,7 @@ class AdaptiveCorrection:
         while (n_h - 1) % step:
             step -= 1
         self.h_c = np.arange(0, n_h, step)
+        self._hs = slice(0, n_h, step)  # h_c as a slice (a view, not a gather)
         self.n_c = self.h_c.size
         self._all = np.arange(self.n_c)
         self.M = interpolation_rows(n_h, step, cubic=True)
@@ -181,6 +182,7 @@ class AdaptiveCorrection:
         self.n_z = self.G.shape[0]
         self.p = self.n_r + 2 * self.n_z
         self._v = np.zeros(self.W.shape[1], np.float32)
+        self._wv = np.zeros(self.W.shape[0], np.float32)  # W v, per sample
         self.settings = settings_from(c, self.dt, self.n_r)
 
     def reset_stream(self) -> None:
@@ -190,6 +192,8 @@ class AdaptiveCorrection:
         self._X = np.zeros((n_s, self.n_c, self.p))
         # per slot and coarse horizon: the prior p_c, the correction, the one published
         self._prior, self._corr, self._pub = (np.zeros((n_s, self.n_c)) for _ in range(3))
+        self._flat = [a.reshape(n_s * self.n_c, *a.shape[2:])  # views, row = (slot, c)
+                      for a in (self._X, self._prior, self._corr, self._pub)]
         self._now = [0.0] * n_s  # published nowcast (fine horizon 0)
         self._slot_list = [int(NO_INSTANT)] * n_s  # _slot_k as a list (scalar access)
         self._n_s = n_s
@@ -205,8 +209,7 @@ class AdaptiveCorrection:
         :meth:`kernel_matrices`); the sums x ``carry`` kept (0: start again from the prior).
         Jobs in flight are dropped."""
         self._set_kernel(kernel, matrices)
-        self.state = self.state.scaled(carry) if carry > 0 else LearnState.empty(self.n_c,
-                                                                                self.p)
+        self.state = self.state.scaled(carry) if carry > 0 else LearnState.empty(self.n_c, self.p)
         self._targets, self._jobs = [], deque()
         self.reset_stream()
 
@@ -271,22 +274,24 @@ class AdaptiveCorrection:
             x[:, self.n_r:] = 0.0
             self.counters["reduced_steps"] += 1
         corr = np.einsum("cp,cp->c", x, st.beta if full else st.beta_r)
-        corr = np.clip(corr, -st.bound, st.bound)  # no more than 3 x the rms pitch
-        pub = np.where(st.active, corr, 0.0)
+        np.minimum(np.maximum(corr, st.neg_bound, out=corr), st.bound, out=corr)  # <= 3 rms
+        pub = corr if st.all_active else np.where(st.active, corr, 0.0)
         traj = prior_traj + self.M @ pub
         std = None
-        if prior_std is not None and st.active.any():
+        if prior_std is not None and st.any_active:
             prior_std = np.asarray(prior_std, float)
             rms = st.rms
             if self._r_w > 0.0:  # the measurement's own error is not the prediction's
                 r = self._r_sum / self._r_w
-                rms = np.sqrt(np.maximum(rms**2 - r, self.config.std_floor**2 * rms**2))
-            ratio = np.where(st.active, rms / np.maximum(prior_std[self.h_c], 1e-300), 1.0)
+                rms = np.sqrt(np.maximum(st.rms2 - r, self.config.std_floor**2 * st.rms2))
+            ratio = rms / np.maximum(prior_std[self._hs], 1e-300)
+            ratio = ratio if st.all_active else np.where(st.active, ratio, 1.0)
             std = prior_std * (self.M_lin @ ratio)
         self._slot_k[s] = self._slot_list[s] = k
-        self._prior[s], self._corr[s], self._pub[s] = prior_traj[self.h_c], corr, pub
+        self._prior[s], self._corr[s], self._pub[s] = prior_traj[self._hs], corr, pub
         self._now[s] = float(traj[0])
-        self._p0.put(k, float(prior_traj[0]), bool(np.isfinite(prior_traj[0])))
+        p0 = float(prior_traj[0])
+        self._p0.put(k, p0, math.isfinite(p0))
         if k % self.solve_every == 0:
             job = self.snapshot()
             handle = (self.runner.submit(learn, job) if self.runner is not None
@@ -301,7 +306,7 @@ class AdaptiveCorrection:
         v[:self._n_past] = block_sums(window, self._n_past, self.config.past_block)
         v[self._n_past:] = forecast
         x = np.zeros((self.n_c, self.p)) if out is None else out
-        x[:, :self.n_r] = (self.W @ v).reshape(self.n_c, self.n_r)
+        x[:, :self.n_r] = np.matmul(self.W, v, out=self._wv).reshape(self.n_c, self.n_r)
         return x
 
     def update(self, g: int) -> int:
@@ -316,12 +321,12 @@ class AdaptiveCorrection:
         slots = src % self._slot_k.size
         ok = self._slot_k[slots] == src
         sel = self._all if ok.all() else np.flatnonzero(ok)
-        if sel.size == 0:
+        if not sel.size:
             return 0
-        s = slots[sel]
-        self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel,
-                                         self._X[s, sel], self._prior[s, sel],
-                                         self._corr[s, sel], self._pub[s, sel]))
+        f = (slots if sel is self._all else slots[sel]) * self.n_c + sel  # flat (slot, c)
+        X, pr, co, pu = self._flat
+        self._targets.append(LearnTarget(self._pitch.v[g % self._pitch.size], sel, X[f],
+                                         pr[f], co[f], pu[f]))
         return int(sel.size)
 
     def snapshot(self) -> LearnJob:
