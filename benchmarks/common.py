@@ -191,6 +191,18 @@ def fmt(x, spec: str = ".3f") -> str:
     return format(x, spec)
 
 
+def pooled_windows(figures: list) -> dict:
+    """Landing-window figures of several runs (``window_result``'s per rule) pooled: counts
+    summed, rates recomputed."""
+    go, fg = sum(r["go_calls"] for r in figures), sum(r["false_gos"] for r in figures)
+    ann = sum(r["announcements"] for r in figures)
+    fa = sum(r["false_announcements"] for r in figures)
+    q, got = sum(r["quiet_periods"] for r in figures), sum(r["announced"] for r in figures)
+    return {"go": go, "false_go": fg / go if go else math.nan, "ann": ann,
+            "false_ann": fa / ann if ann else math.nan, "quiet": q,
+            "avail": got / q if q else math.nan}
+
+
 def percent(x: float) -> str:
     """A share as a percentage with one decimal, "n/a" when undefined."""
     return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"

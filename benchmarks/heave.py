@@ -145,17 +145,6 @@ def run(trial, ship: ShipRecord, horizons=HORIZONS_S, score_from_s=SCORE_FROM_S,
     return out
 
 
-def pooled_windows(results) -> dict:
-    """The k = 2 window figures pooled over runs (counts summed, rates recomputed)."""
-    w = [r["windows"] for r in results]
-    go, fg = sum(x["go_calls"] for x in w), sum(x["false_gos"] for x in w)
-    ann, fa = sum(x["announcements"] for x in w), sum(x["false_announcements"] for x in w)
-    q, got = sum(x["quiet_periods"] for x in w), sum(x["announced"] for x in w)
-    return {"go_calls": go, "false_go": fg / go if go else math.nan, "announcements": ann,
-            "false_announcements": fa / ann if ann else math.nan, "quiet_periods": q,
-            "announced_5s": got / q if q else math.nan}
-
-
 def pooled(results, horizons=HORIZONS_S) -> dict:
     """Per horizon: (relative rms error, share inside 1 sigma, inside 2 sigma)."""
     out = {}
@@ -299,12 +288,13 @@ def main(argv=None) -> int:
               "the true deck motion (pitch, heave, ramp and touchdown z and vz), pooled over "
               "the seeds: without the measured heave (the uncorrected heave, its analytic std) "
               "and with it.  Goal with: false go < 1 %.")
-    wins = {k: pooled_windows(results[WINDOW_SEA][k]) for k in ("without", "with")}
+    wins = {k: common.pooled_windows([r["windows"] for r in results[WINDOW_SEA][k]])
+            for k in ("without", "with")}
     page.table(["heave", "go calls", "false go %", "announced", "false ann. %",
                 "quiet periods", ">= 5 s ahead %"],
-               [[k, w["go_calls"], common.percent(w["false_go"]), w["announcements"],
-                 common.percent(w["false_announcements"]), w["quiet_periods"],
-                 common.percent(w["announced_5s"])] for k, w in wins.items()])
+               [[k, w["go"], common.percent(w["false_go"]), w["ann"],
+                 common.percent(w["false_ann"]), w["quiet"], common.percent(w["avail"])]
+                for k, w in wins.items()])
     windows_met = wins["with"]["false_go"] < 0.01
     page.text(f"Goal met: {'yes' if windows_met else 'no'}.")
     wrong_s, wrong_from = (1800.0, 900.0) if args.quick else (3600.0, 1200.0)

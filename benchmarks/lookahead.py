@@ -169,17 +169,6 @@ def run(case: str, method: str, seed: int, duration_s: float, score_from_s: floa
     return out
 
 
-def _pooled(results: list, who) -> dict:
-    """Window figures pooled over the seeds' runs (counts summed, rates recomputed)."""
-    rs = [who(r) for r in results]
-    go, fg = sum(r["go_calls"] for r in rs), sum(r["false_gos"] for r in rs)
-    ann, fa = sum(r["announcements"] for r in rs), sum(r["false_announcements"] for r in rs)
-    q, got = sum(r["quiet_periods"] for r in rs), sum(r["announced"] for r in rs)
-    return {"go": go, "false_go": fg / go if go else math.nan, "ann": ann,
-            "false_ann": fa / ann if ann else math.nan, "quiet": q,
-            "avail": got / q if q else math.nan}
-
-
 def window_tables(page, wins: dict) -> None:
     """The windows' scores and the reliability of their probabilities."""
     page.heading("Landing windows")
@@ -189,9 +178,9 @@ def window_tables(page, wins: dict) -> None:
               "true motion as the forecast (k = 2).")
     rows = []
     for (case, method), results in wins.items():
-        perfect = _pooled(results, lambda r: r["perfect"])
+        perfect = common.pooled_windows([r["perfect"] for r in results])
         for rule in RULES:
-            f = _pooled(results, lambda r, rule=rule: r["predicted"][rule])
+            f = common.pooled_windows([r["predicted"][rule] for r in results])
             rows.append([case, method, rule, f["go"], common.percent(f["false_go"]), f["ann"],
                          common.percent(f["false_ann"]), f["quiet"], common.percent(f["avail"]),
                          common.percent(perfect["avail"])])

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from ship_motion_predictor.app.evaluation import run_stream
+from ship_motion_predictor.app.ship_record import ShipRecord
 from ship_motion_predictor.physics import transfer_function as tfm
 from ship_motion_predictor.physics.encounter_frequency import (
     encounter_frequency,
@@ -9,6 +11,7 @@ from ship_motion_predictor.physics.encounter_frequency import (
 )
 from ship_motion_predictor.physics.kernel import pitch_kernel
 from ship_motion_predictor.physics.units import knots_to_m_s
+from ship_motion_predictor.sensor.ship_heave import ImuHeave, settled_heave
 
 DT = 0.1
 
@@ -82,3 +85,32 @@ def _run_with_pitch(engine, t, eta, pitch, pitch_lead=0):
         engine.push_pitch(t[j], pitch[j])
         j += 1
     return np.array(traj), np.array(std)
+
+
+def feed_as_the_node(engine, trial) -> list:
+    """The node's order per sample: the wave, the IMU's pitch, then the heave ImuHeave makes
+    of its specific force and orientation (once settled); returns the predictions."""
+    feed, preds = ImuHeave(), []
+    q, f = trial["imu_orientation"], trial["imu_specific_force"]
+    for i, t in enumerate(trial.t_s):
+        preds.extend(engine.push(t, trial["eta_probe"][i]))
+        engine.push_pitch(t, trial["imu_pitch"][i])
+        z = feed.sample(float(t), tuple(q[i]), tuple(f[i]))
+        if z is not None:
+            engine.push_heave(t, *z)
+    return preds
+
+
+def measured_heave(trial):
+    """The trial's heave as ``evaluate`` feeds it: ImuHeave of the IMU record, once settled."""
+    return ShipRecord(*(np.zeros(0),) * 4, *settled_heave(
+        trial.t_s, trial["imu_orientation"], trial["imu_specific_force"]))
+
+
+def run_trial(engine, trial, ship):
+    """``evaluate``'s stream of ``trial`` through ``engine`` with ``ship`` (a ShipRecord):
+    (run_stream's arrays, the predictions, the engine)."""
+    preds = []
+    out = run_stream(engine, trial.t_s, trial["eta_probe"], trial.t_s, trial["imu_pitch"],
+                     on_prediction=preds.append, ship=ship)
+    return out, preds, engine

@@ -10,9 +10,9 @@ learnt away, the pitch untouched, and live = replay.
 
 import numpy as np
 import pytest
-from engine_fixtures import ScaledHeave
+from engine_fixtures import ScaledHeave, feed_as_the_node, measured_heave, run_trial
 
-from ship_motion_predictor.app.evaluation import heave_score, run_stream
+from ship_motion_predictor.app.evaluation import heave_score
 from ship_motion_predictor.app.ship_record import ShipRecord
 from ship_motion_predictor.engine.adaptive_regressors import motion_bank, reference_omega
 from ship_motion_predictor.engine.config import StreamingConfig
@@ -21,7 +21,6 @@ from ship_motion_predictor.nodes.predictor_messages import adaptive_values
 from ship_motion_predictor.physics.kernel import heave_kernel, pitch_kernel
 from ship_motion_predictor.physics.transfer_function import forrestal
 from ship_motion_predictor.physics.wave_spectrum import SEA_STATES
-from ship_motion_predictor.sensor.ship_heave import ImuHeave, settled_heave
 from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
 
@@ -46,15 +45,8 @@ def _engine(trial, method="adaptive"):
 
 
 def _run(trial, measured: bool, method="adaptive"):
-    ship = ShipRecord()
-    if measured:
-        ship = ShipRecord(*(np.zeros(0),) * 4, *settled_heave(
-            trial.t_s, trial["imu_orientation"], trial["imu_specific_force"]))
-    engine = _engine(trial, method)
-    preds = []
-    out = run_stream(engine, trial.t_s, trial["eta_probe"], trial.t_s, trial["imu_pitch"],
-                     on_prediction=preds.append, ship=ship)
-    return out, preds, engine
+    return run_trial(_engine(trial, method), trial,
+                     measured_heave(trial) if measured else ShipRecord())
 
 
 @pytest.fixture(scope="module")
@@ -123,15 +115,7 @@ def test_live_sample_by_sample_equals_replay(trial, runs):
     """The node's order (per IMU sample: pitch, then ImuHeave's heave) gives adaptive's
     corrected heave and its std of the offline replay bit for bit."""
     engine = _engine(trial)
-    feed = ImuHeave()
-    preds = []
-    q, f = trial["imu_orientation"], trial["imu_specific_force"]
-    for i, t in enumerate(trial.t_s):
-        preds.extend(engine.push(t, trial["eta_probe"][i]))
-        engine.push_pitch(t, trial["imu_pitch"][i])
-        z = feed.sample(float(t), tuple(q[i]), tuple(f[i]))
-        if z is not None:
-            engine.push_heave(t, *z)
+    preds = feed_as_the_node(engine, trial)
     _, offline, e1 = runs["with"]
     assert len(preds) == len(offline)
     za, sa = _heave(preds)

@@ -9,14 +9,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from engine_fixtures import feed_as_the_node, measured_heave, run_trial
 
-from ship_motion_predictor.app.evaluation import heave_score, run_stream
+from ship_motion_predictor.app.evaluation import heave_score
 from ship_motion_predictor.app.ship_record import ShipRecord
 from ship_motion_predictor.engine.config import StreamingConfig
 from ship_motion_predictor.engine.motion_residuals import HEAVE_COUNTERS
 from ship_motion_predictor.engine.residuals import OnlineResiduals
 from ship_motion_predictor.engine.setup import EngineSetup, make_engine
-from ship_motion_predictor.sensor.ship_heave import ImuHeave, settled_heave
 from ship_motion_predictor.sim.mru import MRU5_BIAS_M_S2, MRU5_NOISE_DENSITY
 from ship_motion_predictor.sim.simulator import TrialConfig, simulate
 
@@ -97,22 +97,13 @@ def _setup(trial, method="hybrid"):
                        config=StreamingConfig(method=method)).resolved()
 
 
-def _measured(trial):
-    return ShipRecord(*(np.zeros(0),) * 4, *settled_heave(
-        trial.t_s, trial["imu_orientation"], trial["imu_specific_force"]))
-
-
 def _run(trial, ship, method="hybrid"):
-    engine = make_engine(_setup(trial, method))
-    preds = []
-    out = run_stream(engine, trial.t_s, trial["eta_probe"], trial.t_s, trial["imu_pitch"],
-                     on_prediction=preds.append, ship=ship)
-    return out, preds, engine
+    return run_trial(make_engine(_setup(trial, method)), trial, ship)
 
 
 @pytest.fixture(scope="module")
 def runs(trial):
-    return {"without": _run(trial, ShipRecord()), "with": _run(trial, _measured(trial))}
+    return {"without": _run(trial, ShipRecord()), "with": _run(trial, measured_heave(trial))}
 
 
 def test_pitch_bit_identical_and_heave_std_analytic_without_measured_heave(runs):
@@ -140,15 +131,7 @@ def test_live_sample_by_sample_equals_replay(trial, runs):
     """The node's order (per IMU sample: pitch, then ImuHeave's heave) gives the heave std and
     skill of the offline replay (RawHistory) bit for bit."""
     engine = make_engine(_setup(trial))
-    feed = ImuHeave()
-    preds = []
-    q, f = trial["imu_orientation"], trial["imu_specific_force"]
-    for i, t in enumerate(trial.t_s):
-        preds.extend(engine.push(t, trial["eta_probe"][i]))
-        engine.push_pitch(t, trial["imu_pitch"][i])
-        z = feed.sample(float(t), tuple(q[i]), tuple(f[i]))
-        if z is not None:
-            engine.push_heave(t, *z)
+    preds = feed_as_the_node(engine, trial)
     _, offline, e1 = runs["with"]
     assert len(preds) == len(offline)
     for a, b in zip(preds, offline):
