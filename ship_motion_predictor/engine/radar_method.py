@@ -247,12 +247,19 @@ class RadarMethod:
             return None
         return tr.window(tk - self.t0, self.n_h)
 
-    def _keep(self, k: int, probe_c: np.ndarray, radar_c) -> None:
-        """The coarse (pitch, heave) of the probe path and of the radar (None: no field)."""
-        i = k % self._kept_k.size
+    def _keep(self, k: int, pred: Prediction, rp=None, rz=None) -> None:
+        """The coarse pitch and heave of the probe path ``pred`` and of the radar (``rp``,
+        ``rz``; None: no field); NaN without heave."""
+        i, c = k % self._kept_k.size, self.coarse
         self._kept_k[i] = k
-        self._kept[i, 0] = probe_c
-        self._kept[i, 1] = radar_c if radar_c is not None else np.nan
+        self._kept[i] = np.nan
+        self._kept[i, 0, 0] = pred.trajectory_rad[c]
+        if rp is not None:
+            self._kept[i, 1, 0] = rp[c]
+        if pred.heave_trajectory_m is not None:
+            self._kept[i, 0, 1] = pred.heave_trajectory_m[c]
+            if rz is not None:
+                self._kept[i, 1, 1] = rz[c]
 
     def _score(self, k: int) -> None:
         """Fold the measured pitch and heave of instants <= k - lag into the blends."""
@@ -284,19 +291,14 @@ class RadarMethod:
 
     def _blend(self, k: int, tk: float, pred: Prediction) -> Prediction:
         win = None if self.clock.down(tk) else self._radar_window(tk)
-        probe_c = pred.trajectory_rad[self.coarse]
         if win is None or not np.isfinite(win[0][0]):
-            self._keep(k, probe_c, None)
+            self._keep(k, pred)
             if self.trajectory is not None:
                 self.counters["radar_stale"] += 1
             self.active, self.trust_s = False, 0.0
             return replace(pred, method="radar", trust_horizon_s=0.0)
         rp, rp_std, rz, rz_std, rcov = win
-        heave = pred.heave_trajectory_m is not None
-        if heave:
-            probe_c = np.stack([probe_c, pred.heave_trajectory_m[self.coarse]])
-        self._keep(k, probe_c, np.stack([rp[self.coarse], rz[self.coarse]]) if heave
-                   else rp[self.coarse])
+        self._keep(k, pred, rp, rz)
         # prior weight (before the errors are measured): inverse variances of the stated stds
         sa = np.maximum(pred.trajectory_std_rad[self.coarse], 1e-9)
         sr = np.maximum(rp_std[self.coarse], 1e-9)
@@ -317,7 +319,7 @@ class RadarMethod:
         out = replace(pred, method="radar", trajectory_rad=traj, trajectory_std_rad=std)
         hi = int(round(pred.horizon_s / self.dt))
         out.pitch_rad, out.pitch_std_rad = float(traj[hi]), float(std[hi])
-        if heave:
+        if pred.heave_trajectory_m is not None:
             self._blend_heave(out, pred, bw, w_c, sa, sr, rz, rz_std, near)
         tr = self.trajectory
         self.trust_s = max(0.0, tr.trust_lead_s - ((tk - self.t0) - tr.t_s))
