@@ -196,17 +196,22 @@ def test_young_model_error_carries_the_final_prediction_error_factor(monkeypatch
     assert ratio > 1.4 and inside < 0.5  # what the test guards against
 
 
-def test_phase_filter_is_filterpy_to_the_last_bit():
-    """PhaseFilter does filterpy's KalmanFilter predict/update (same operations, same order):
-    the same state and covariance, bit for bit, over a fitted model and a model swap."""
-    kalman = pytest.importorskip("filterpy.kalman")
+def _two_fitted_models():
+    """An SS6 probe record (m), two AR models fitted to overlapping parts of it, the order."""
     hs, tp = SEA_STATES[6]
     trial = simulate(TrialConfig(hs_m=hs, tp_s=tp, noise_m=0.05, duration_s=200.0, seed=4))
     eta = trial["eta_probe"]
     cfg = WaveForecastConfig()
     models = [fit_ar_model(eta[:1200], 0.1, cfg, 120, 170),
               fit_ar_model(eta[300:1600], 0.1, cfg, 120, 170)]
-    p = cfg.order
+    return eta, models, cfg.order
+
+
+def test_phase_filter_is_filterpy_to_the_last_bit():
+    """PhaseFilter does filterpy's KalmanFilter predict/update (same operations, same order):
+    the same state and covariance, bit for bit, over a fitted model and a model swap."""
+    kalman = pytest.importorskip("filterpy.kalman")
+    eta, models, p = _two_fitted_models()
     ours, ref = wave_forecast.PhaseFilter(p), kalman.KalmanFilter(dim_x=p, dim_z=1)
     for kf in (ours, ref):
         kf.F, kf.Q, kf.H, kf.R = models[0].F, models[0].Q, models[0].H, np.array([[models[0].r]])
@@ -225,13 +230,7 @@ def test_phase_filter_is_filterpy_to_the_last_bit():
 def test_phase_filter_step_shares_the_covariance_to_the_last_bit():
     """step() is predict() + update() bit for bit; filters holding one covariance under the
     same matrices compute its step once (P does not depend on the data)."""
-    hs, tp = SEA_STATES[6]
-    trial = simulate(TrialConfig(hs_m=hs, tp_s=tp, noise_m=0.05, duration_s=200.0, seed=4))
-    eta = trial["eta_probe"]
-    cfg = WaveForecastConfig()
-    models = [fit_ar_model(eta[:1200], 0.1, cfg, 120, 170),
-              fit_ar_model(eta[300:1600], 0.1, cfg, 120, 170)]
-    p = cfg.order
+    eta, models, p = _two_fitted_models()
     shared = [wave_forecast.PhaseFilter(p) for _ in range(2)]
     alone = [wave_forecast.PhaseFilter(p) for _ in range(2)]
 

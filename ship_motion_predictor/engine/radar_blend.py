@@ -53,10 +53,9 @@ class Blend:
     def add(self, c, ea, er) -> None:
         """Errors ``ea`` (probe path) and ``er`` (radar) at coarse horizons ``c`` (an index
         or an array of distinct ones)."""
-        ea, er = np.asarray(ea, float), np.asarray(er, float)
+        c, ea, er = np.atleast_1d(c), np.atleast_1d(ea), np.atleast_1d(er)
         v = np.array([ea * ea, er * er, ea * er, np.ones_like(ea), ea, er])
-        self.sums[:, :, c] = self.sums[:, :, c] * self._lam.reshape((2, 1) + (1,) * v[0].ndim) \
-            + v[None]
+        self.sums[:, :, c] = self.sums[:, :, c] * self._lam[:, None, None] + v[None]
         self.count[c] += 1
 
     def weights(self, prior_w: np.ndarray, noise_var: float = 0.0) -> BlendWeights:

@@ -68,6 +68,7 @@ class RadarMethod:
         self.last_probe_k: int | None = None
         self.step_c = max(1, int(round(s.horizon_step_s / dt)))
         self.coarse = np.arange(0, n_h, self.step_c)
+        self._c_index = np.arange(self.coarse.size)
         n_c, fast = self.coarse.size, s.blend_std_memory_s / dt
         self.blend = Blend(n_c, s.blend_memory_s / dt, s.blend_min_samples, fast)
         self.heave_blend = Blend(n_c, s.blend_memory_s / dt, s.blend_min_samples, fast)
@@ -278,7 +279,7 @@ class RadarMethod:
                                      lam * self._heave_noise[1] + 1.0)
             kk = g - self.coarse
             i = kk % n
-            e = self._kept[i, :, m, np.arange(self.coarse.size)].T - y  # (probe/radar, n_c)
+            e = self._kept[i, :, m, self._c_index].T - y  # (probe/radar, n_c)
             c = np.flatnonzero((self._kept_k[i] == kk) & np.isfinite(e).all(axis=0))
             (self.blend if m == 0 else self.heave_blend).add(c, e[0, c], e[1, c])
             j = g % n  # the pair: the other motion's errors of the same instant, if scored
